@@ -91,3 +91,36 @@ def test_curvature_is_learned_from_probes(world):
     assert moved, "no probe updated the curvature estimate"
     for label in moved:
         assert controller.curvature[label] > 10.0  # towards 1/r = 33 from the prior 5
+
+
+def test_step_back_undoes_a_move_that_raised_eps(world):
+    """With ``step_back``, a probe that raised eps is followed by one that takes the contact
+    back towards where it was (the trust region's rejected step), and eps falls again."""
+    from controlbasis_plugins.dart.objects import sample_object
+
+    labels = ("T", "1", "2")
+    rng = np.random.default_rng(11)
+    undone = lowered = seen = 0
+    for _ in range(12):
+        world.reseed(rng)
+        world.reset(sample_object("triangular_prism", rng), float(rng.uniform(-math.pi, math.pi)))
+        world.place(list(labels))
+        controller = GraspController(labels, ControllerParams(step_back=True))
+        controller.begin()
+        start, history = world.probes, []  # (positions before the step, its result)
+        while controller.status is Status.RUNNING and world.probes - start < 40:
+            before = {f: world.read(f).position.copy() for f in labels}
+            history.append((before, controller.step(world)))
+            if history[-1][1].reason != "stepped back":
+                continue
+            (origin, rise), (_, back) = history[-2], history[-1]
+            assert rise.eps_dot > ControllerParams.eps_dot_tol and back.finger == rise.finger
+            f = back.finger
+            moved = np.linalg.norm(before[f] - origin[f])
+            if moved > 2e-3:  # well above the 0.5 mm sensing noise
+                returned = np.linalg.norm(world.read(f).position - origin[f])
+                undone += returned < 0.5 * moved
+                lowered += back.eps < rise.eps
+                seen += 1
+    assert seen >= 5, f"only {seen} rises of more than 2 mm in 12 trials"
+    assert undone >= 0.8 * seen and lowered >= 0.8 * seen, (seen, undone, lowered)

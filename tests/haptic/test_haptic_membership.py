@@ -125,11 +125,34 @@ def test_prior_shifts_the_posterior_and_reset_restores_it():
 @pytest.mark.parametrize(
     "kwargs",
     [dict(threshold=0.0), dict(threshold=1.5), dict(threshold=0.2, prior=[1.0]),
-     dict(threshold=0.2, prior=[1.0, -1.0]), dict(threshold=1e-5)],
+     dict(threshold=0.2, prior=[1.0, -1.0]), dict(threshold=1e-5), dict(threshold=0.2, hazard=1.0),
+     dict(threshold=0.2, hazard=-0.1)],
 )
 def test_bad_estimator_arguments_raise_model_error(kwargs):
     with pytest.raises(ModelError):
         MembershipEstimator([A, B], **kwargs)
+
+
+def test_a_hazard_bounds_how_long_old_evidence_holds_the_pattern():
+    # Two models over the same eps range, about 10 nats apart per observation.
+    a = DynamicModel("T1", K=0.5, eps0=0.2, sigma2=1e-2, domain=(0.0, 2.0), n_points=20)
+    b = DynamicModel("T1", K=0.1, eps0=0.6, sigma2=1e-2, domain=(0.0, 2.0), n_points=20)
+    eps = np.random.default_rng(3).uniform(0.8, 1.5, 60)
+
+    def probes_to_switch(estimator):
+        for e in eps[:40]:
+            estimator.update([e, float(a.predict(e))])
+        assert estimator.pattern == frozenset({0})
+        for n, e in enumerate(eps[40:], start=1):
+            if estimator.update([e, float(b.predict(e))]) == frozenset({1}):
+                return n
+        return None
+
+    # With hazard h the other model keeps prior mass >= h/2 before each observation, so one
+    # observation of b suffices; without it, forty observations of a must be outweighed.
+    assert probes_to_switch(MembershipEstimator([a, b], threshold=0.5, hazard=0.3)) == 1
+    sticky = probes_to_switch(MembershipEstimator([a, b], threshold=0.5, floor=1e-300))
+    assert sticky is None or sticky > 10
 
 
 def test_update_is_fast_enough_for_every_probe():

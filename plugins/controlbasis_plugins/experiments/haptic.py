@@ -47,6 +47,7 @@ class HapticParameters(_Strict):
     delta: float = Field(default=0.5, gt=0, description="model redundancy threshold (normalised)")
     membership_threshold: float = Field(default=0.15, gt=0, le=1)
     membership_floor: float = Field(default=1e-4, gt=0, lt=1)
+    membership_hazard: float = Field(default=0.0, ge=0, lt=1, description="chance per probe that the trajectory moves to another model")
     checkpoint_every: int = Field(default=100, ge=1)
     fixed_order: tuple[str, ...] = ("grasp(T,1)", "grasp(T,2)", "grasp(1,2)", "grasp(T,1,2)")
     pass_score: float = Field(default=0.7, ge=0, le=1)
@@ -71,6 +72,7 @@ def _runner(schedule, world_config: WorldConfig, models: ModelSet, params: Hapti
             world_config.world(), session, models, params.control.params(),
             threshold=params.membership_threshold, floor=params.membership_floor, beta=params.beta,
             timeout=schedule.trials.timeout_probes, decide_on_pattern=params.decide_on_pattern,
+            hazard=params.membership_hazard,
         )
     return _RUNNERS[key]
 

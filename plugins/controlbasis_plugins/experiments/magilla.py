@@ -52,7 +52,8 @@ def _learned_policy(params, hand, session, timeout):
     p = params.policy
     runner = HapticPolicyRunner(hand, session, models, p.control.params(), threshold=p.membership_threshold,
                                 floor=p.membership_floor, beta=params.beta, timeout=timeout,
-                                decide_on_pattern=p.decide_on_pattern)
+                                decide_on_pattern=p.decide_on_pattern,
+                                hazard=p.membership_hazard)
     return runner, q_table
 
 

@@ -44,7 +44,8 @@ class HapticPolicyRunner:
     """Runs episodes in one world with one supervised session and one model set."""
 
     def __init__(self, world, session: Session, models: ModelSet, control: ControllerParams, *,
-                 threshold: float, floor: float, beta: float, timeout: int, decide_on_pattern: bool = True):
+                 threshold: float, floor: float, beta: float, timeout: int, decide_on_pattern: bool = True,
+                 hazard: float = 0.0):
         """*session*'s basis may hold other controllers (a reach, say); the policy chooses
         among the controllers *models* describe."""
         self.world, self.session, self.control = world, session, control
@@ -52,7 +53,7 @@ class HapticPolicyRunner:
         self.beta, self.timeout = beta, timeout
         self.labels = {c.name: c.labels for c in session.basis if c.name in models.controllers}
         self.estimators = {
-            c: MembershipEstimator(models.for_controller(c), threshold, floor=floor)
+            c: MembershipEstimator(models.for_controller(c), threshold, floor=floor, hazard=hazard)
             for c in self.labels if c in models.controllers
         }
 

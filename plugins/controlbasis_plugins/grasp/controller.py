@@ -62,6 +62,7 @@ class ControllerParams:
     shrink: float = 0.5
     prior_curvature: float = 25.0
     max_curvature: float = 200.0
+    step_back: bool = False
 
 
 @dataclass
@@ -83,6 +84,7 @@ class GraspController:
     trust: float = 0.0
     curvature: dict[str, float] = field(default_factory=dict)
     _quiet: int = 0
+    _undo: tuple[str, np.ndarray] | None = None
     status: Status = Status.RUNNING
 
     def begin(self) -> None:
@@ -90,6 +92,7 @@ class GraspController:
         self.trust = self.params.initial_step
         self.curvature = {label: self.params.prior_curvature for label in self.labels}
         self._quiet = 0
+        self._undo = None
         self.status = Status.RUNNING
 
     def descent_directions(self, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
@@ -137,6 +140,8 @@ class GraspController:
         eps = squared_residual(points, normals, length_scale=p.length_scale)
         if eps <= p.eps_goal:
             return self._finish(Status.CONVERGED, eps, 0.0, reason="eps under goal")
+        if self._undo is not None:
+            return self._step_back(world, eps)
         tangential = self.descent_directions(points, normals)
         norms = np.linalg.norm(tangential, axis=1)
         for i in np.argsort(-norms, kind="stable"):
@@ -159,11 +164,26 @@ class GraspController:
             eps_dot = after - eps
             self.observations.append((eps, eps_dot))
             self.trust = min(p.max_step, self.trust * (p.grow if eps_dot < 0 else p.shrink))
+            if p.step_back and eps_dot > p.eps_dot_tol:
+                self._undo = (self.labels[i], points[i])
             self._quiet = self._quiet + 1 if abs(eps_dot) < p.eps_dot_tol else 0
             if after <= p.eps_goal or self._quiet >= p.settle or self.trust < p.min_step:
                 return self._finish(Status.CONVERGED, after, eps_dot, self.labels[i], "attractor reached")
             return StepResult(Status.RUNNING, after, eps_dot, self.labels[i])
         return self._finish(Status.CONVERGED, eps, 0.0, reason="no tangential gradient")
+
+    def _step_back(self, world, eps: float) -> StepResult:
+        """Undo a move that raised eps: probe back towards the contact's previous position."""
+        label, previous = self._undo
+        self._undo = None
+        result = world.probe(label, previous - world.read(label).position)
+        if result.outcome.name != "CONTACT":
+            return StepResult(Status.RUNNING, eps, 0.0, label, "could not step back")
+        after = self.residual(world)
+        if after is None:
+            return self._finish(Status.FAILED, eps, 0.0, label, "a finger lost contact")
+        self.observations.append((eps, after - eps))
+        return StepResult(Status.RUNNING, after, after - eps, label, "stepped back")
 
     def _finish(self, status: Status, eps: float, eps_dot: float, finger=None, reason="") -> StepResult:
         self.status = status

@@ -52,7 +52,12 @@ class MembershipEstimator:
     """Bayesian estimate of which of one controller's models explain the observations so far.
 
     ``posterior_k ∝ prior_k * prod_t M(theta_k, o_t)``, kept in log space and floored at
-    ``floor`` after every update (see :data:`POSTERIOR_FLOOR`). The membership pattern is
+    ``floor`` after every update (see :data:`POSTERIOR_FLOOR`). With ``hazard`` h > 0 the
+    estimate is the forward filter of a switching process: before each observation the
+    trajectory stays with its model with probability ``1 - h`` and otherwise moves to one
+    drawn from the prior (``p <- (1 - h) p + h prior``). Evidence then fades, and the
+    pattern tells which model explains the *recent* probes: where the controller is now
+    (say, at its attractor) rather than how it got there. The membership pattern is
     ``q = {k : posterior_k >= threshold}`` (indices into ``models``); if no model passes,
     ``q`` is the single most probable one. Before the first observation that some model's
     domain contains, ``q`` is empty (no information yet); an observation outside every
@@ -65,6 +70,7 @@ class MembershipEstimator:
         threshold: float,
         prior: Sequence[float] | np.ndarray | None = None,
         floor: float = POSTERIOR_FLOOR,
+        hazard: float = 0.0,
     ) -> None:
         if not models:
             raise ModelError("MembershipEstimator: needs at least one model")
@@ -73,7 +79,10 @@ class MembershipEstimator:
                 f"MembershipEstimator: need 0 < floor < threshold <= 1, "
                 f"got floor={floor!r}, threshold={threshold!r}"
             )
+        if not 0.0 <= hazard < 1.0:
+            raise ModelError(f"MembershipEstimator: need 0 <= hazard < 1, got {hazard!r}")
         self.models = tuple(models)
+        self.hazard = float(hazard)
         self.threshold = float(threshold)
         self._log_floor = math.log(floor)
         self._K = np.array([m.K for m in self.models])
@@ -92,6 +101,7 @@ class MembershipEstimator:
                     f"MembershipEstimator: prior must be {len(self.models)} positive weights"
                 )
         self._log_prior = np.log(weights / weights.sum())
+        self._log_hazard_prior = math.log(hazard) + self._log_prior if hazard else None
         self.reset()
 
     def reset(self) -> None:
@@ -122,7 +132,10 @@ class MembershipEstimator:
         log_lik = self.log_likelihoods(o)
         if not np.isfinite(log_lik).any():
             return self._pattern
-        log_post = self._log_post + log_lik
+        log_post = self._log_post
+        if self.hazard:
+            log_post = np.logaddexp(math.log1p(-self.hazard) + log_post, self._log_hazard_prior)
+        log_post = log_post + log_lik
         log_post -= np.logaddexp.reduce(log_post)
         log_post = np.maximum(log_post, self._log_floor)
         self._log_post = log_post - np.logaddexp.reduce(log_post)
