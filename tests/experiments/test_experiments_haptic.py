@@ -5,7 +5,7 @@ import json
 import pytest
 from experiment_runs import kill_then_resume, run, without_timing
 
-SMALL = {"model_epochs": 8, "training": 400, "evaluation": 40, "temperature_decay": 0.992}
+SMALL = {"model_epochs": 8, "training": 800, "evaluation": 60, "temperature_decay": 0.996}
 TINY = {"model_epochs": 2, "training": 60, "evaluation": 4}
 
 
@@ -14,9 +14,9 @@ def test_reduced_experiment_learns_to_beat_the_native_controllers(reduce, tmp_pa
     evaluation = summary["evaluation"]
     assert summary["models"]["datasets"] == 8 * 4 * 3
     assert 0 < summary["models"]["retained"] <= summary["models"]["datasets"]
-    assert summary["training"]["trials"] == 400 and len(summary["training"]["learning_curve"]) == 400
+    assert summary["training"]["trials"] == 800 and len(summary["training"]["learning_curve"]) == 800
     for name in ("native", "learned", "best_single", "fixed_order"):
-        assert evaluation[name]["n"] == 40
+        assert evaluation[name]["n"] == 60
     assert evaluation["best_single"]["controller"] in evaluation["per_controller"]
     assert evaluation["learned"]["mean_score"] > evaluation["native"]["mean_score"]
     assert evaluation["learned"]["frac_above_0_7"] > evaluation["native"]["frac_above_0_7"]

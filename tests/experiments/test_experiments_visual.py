@@ -98,6 +98,10 @@ def test_data_is_labelled_cached_and_loaded_not_recomputed(tmp_path, monkeypatch
     cases = data.cases()
     assert [c.hand_orientation for c in cases] == [lab["hand_image_angle"] for lab in data.labels]
     assert [c.symmetry_order for c in cases] == [lab["symmetry_order"] for lab in data.labels]
+    # The learner ranks grasp types by the label's own criterion: mu0 penalised by probes.
+    for case, label in zip(cases, data.labels):
+        assert case.mu0 == pytest.approx({g: 1.0 - label["best"][g]["utility"] for g in ("two", "three")})
+        assert case.mu0[case.grasp_type] == pytest.approx(min(case.mu0.values()))
 
     def no_recomputing(task):
         raise AssertionError("the cached data set was recomputed")

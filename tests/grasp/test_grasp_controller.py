@@ -93,34 +93,38 @@ def test_curvature_is_learned_from_probes(world):
         assert controller.curvature[label] > 10.0  # towards 1/r = 33 from the prior 5
 
 
-def test_step_back_undoes_a_move_that_raised_eps(world):
-    """With ``step_back``, a probe that raised eps is followed by one that takes the contact
-    back towards where it was (the trust region's rejected step), and eps falls again."""
-    from controlbasis_plugins.dart.objects import sample_object
 
-    labels = ("T", "1", "2")
-    rng = np.random.default_rng(11)
-    undone = lowered = seen = 0
-    for _ in range(12):
-        world.reseed(rng)
-        world.reset(sample_object("triangular_prism", rng), float(rng.uniform(-math.pi, math.pi)))
-        world.place(list(labels))
-        controller = GraspController(labels, ControllerParams(step_back=True))
-        controller.begin()
-        start, history = world.probes, []  # (positions before the step, its result)
-        while controller.status is Status.RUNNING and world.probes - start < 40:
-            before = {f: world.read(f).position.copy() for f in labels}
-            history.append((before, controller.step(world)))
-            if history[-1][1].reason != "stepped back":
-                continue
-            (origin, rise), (_, back) = history[-2], history[-1]
-            assert rise.eps_dot > ControllerParams.eps_dot_tol and back.finger == rise.finger
-            f = back.finger
-            moved = np.linalg.norm(before[f] - origin[f])
-            if moved > 2e-3:  # well above the 0.5 mm sensing noise
-                returned = np.linalg.norm(world.read(f).position - origin[f])
-                undone += returned < 0.5 * moved
-                lowered += back.eps < rise.eps
-                seen += 1
-    assert seen >= 5, f"only {seen} rises of more than 2 mm in 12 trials"
-    assert undone >= 0.8 * seen and lowered >= 0.8 * seen, (seen, undone, lowered)
+def test_model_step_is_the_exact_minimiser_on_flat_faces():
+    # Flat faces (no curvature): rho is linear in the move, eps quadratic, so the Gauss-Newton
+    # step lands exactly on the minimum along the descent direction: the two contacts in line.
+    controller = GraspController(("A", "B"), ControllerParams(prior_curvature=0.0))
+    controller.begin()
+    points = np.array([[0.0, -0.02, 0.0], [0.01, 0.02, 0.0]])
+    normals = np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]])
+    gradient = controller.descent_directions(points, normals)
+    u = -gradient[0] / np.linalg.norm(gradient[0])
+    step = controller.model_step(points, normals, 0, u, float(np.linalg.norm(gradient[0])))
+    ts = np.linspace(0.0, 0.03, 3001)
+    eps = [squared_residual(points + np.outer([1.0, 0.0], t * u), normals) for t in ts]
+    assert step == pytest.approx(ts[int(np.argmin(eps))], abs=2e-5)
+    assert step == pytest.approx(0.01, rel=1e-3)
+
+
+def test_model_step_vanishes_at_a_minimum_where_eps_stays_positive():
+    # Two contacts on faces 60 degrees apart (a triangle's two sides): the forces never
+    # cancel, eps > 0 at the minimum; approaching it the step shrinks with the gradient.
+    controller = GraspController(("A", "B"), ControllerParams(prior_curvature=0.0))
+    controller.begin()
+    n1 = np.array([math.cos(math.radians(30)), math.sin(math.radians(30)), 0.0])
+    n2 = np.array([-math.cos(math.radians(30)), math.sin(math.radians(30)), 0.0])
+    steps, extrapolations = [], []
+    for offset in (0.004, 0.001, 0.00025):
+        points = np.array([[-0.02 * n1[0], -0.02 * n1[1] + offset, 0.0], [-0.02 * n2[0], -0.02 * n2[1], 0.0]])
+        normals = np.array([n1, n2])
+        gradient = controller.descent_directions(points, normals)
+        i = int(np.argmax(np.linalg.norm(gradient, axis=1)))
+        slope = float(np.linalg.norm(gradient[i]))
+        steps.append(controller.model_step(points, normals, i, -gradient[i] / slope, slope))
+        extrapolations.append(squared_residual(points, normals) / slope)
+    assert steps[0] > steps[1] > steps[2] and steps[2] < 1e-3
+    assert extrapolations[2] > 10 * extrapolations[0] and extrapolations[2] > 0.05  # eps / slope: metres off the face

@@ -26,7 +26,6 @@ class ControlModel(_Strict):
     eps_dot_tol: float = Field(default=ControllerParams.eps_dot_tol, ge=0)
     settle: int = Field(default=ControllerParams.settle, ge=1)
     length_scale: float = Field(default=ControllerParams.length_scale, gt=0)
-    step_back: bool = ControllerParams.step_back
 
     def params(self) -> ControllerParams:
         return ControllerParams(**self.model_dump())

@@ -19,13 +19,23 @@ smoothed utility on a 0.5-degree grid.
 The case's grasp type is the type of larger smoothed utility there; its ``mu0`` per type
 is ``1 - smoothed score`` at that type's best orientation.
 
+What the learner is told (:meth:`VisualDataSet.cases`): per grasp type, the *probe-penalised*
+mu0 ``1 - utility`` (= mu0 + probe_cost * probes / timeout, smoothed) at that type's best
+orientation, not the bare mu0. The learner picks the grasp type with the lower expected
+value of this statistic (``Recommendation.expected_mu0`` holds it), so it chooses by the
+same criterion that labelled the case. With the bare mu0 it preferred two fingers on every
+triangle (they reach a slightly lower mu0 there, 0.07 against 0.15 on average), although the
+label, weighing probes, chose three fingers on 8-11 of 30: measured in DART, two-fingered
+grasps of triangles take a median of 22-23 probes even from their best orientation,
+three-fingered ones 12-18.
+
 Orientations: the world yaw ``theta_h`` of the hand is stored, and its image angle
 ``camera.yaw - theta_h`` (:func:`~..dart.camera.world_yaw_to_image_angle`), which is what
 pairs with feature orientations in a :class:`~..vision.learner.Case`.
 
 Cache: every labelled data set lands in ``<cache>/visual-<key>/`` (``images.npz`` and
 ``labels.json``), ``key`` a hash of everything that determines the data (seed, counts,
-camera, world, controller tuning, beta, probe timeout, :data:`DATA_VERSION`); a second run
+camera, world, controller tuning and algorithm, beta, probe timeout, :data:`DATA_VERSION`); a second run
 with the same settings loads it. ``<cache>`` is ``data.cache_dir``, else
 ``$CONTROLBASIS_CACHE``, else ``~/.cache/controlbasis/visual``. A cache that does not match
 its own description (keys, shapes, values) raises :class:`~controlbasis.errors.ModelError`.
@@ -49,6 +59,7 @@ from controlbasis.artifacts import read_json, read_npz, write_json, write_npz
 from controlbasis.errors import ModelError
 from controlbasis.parallel import ExecutorConfig, map_tasks
 
+from ..grasp.controller import ALGORITHM as CONTROLLER_ALGORITHM
 from ..grasp.controller import ControllerParams
 from .common import _Strict, score_of
 from .progress import progress_bar
@@ -122,6 +133,7 @@ class DataSettings:
             "world": {"robot": self.world.robot, "position_noise": self.world.position_noise,
                       "normal_noise": self.world.normal_noise},
             "control": {k: float(v) for k, v in vars(self.control).items()},
+            "controller_algorithm": CONTROLLER_ALGORITHM,
             "beta": float(self.beta),
             "timeout_probes": int(self.timeout_probes),
         }
@@ -154,12 +166,13 @@ class VisualDataSet:
         return len(self.labels)
 
     def cases(self, families: Sequence[str] | None = None):
-        """The learner's cases (image angles), optionally of *families* only."""
+        """The learner's cases (image angles), optionally of *families* only; each grasp
+        type's mu0 statistic is its probe-penalised mu0 ``1 - utility`` (module docstring)."""
         from ..vision.learner import Case
 
         return [
             Case(image, label["hand_image_angle"], label["grasp_type"],
-                 {g: label["best"][g]["mu0"] for g in GRASP_CONTROLLERS}, label["symmetry_order"])
+                 {g: 1.0 - label["best"][g]["utility"] for g in GRASP_CONTROLLERS}, label["symmetry_order"])
             for image, label in zip(self.images, self.labels)
             if families is None or label["family"] in families
         ]

@@ -14,9 +14,10 @@ finger's own probes, ``-(delta n . d) / |d|^2`` (clipped to ``[0, max_curvature]
 smoothed), starting from ``prior_curvature``.
 
 One :meth:`GraspController.step` is one probe ("contact movement"): the finger whose
-tangential gradient is largest moves by at most ``trust`` metres against it. The step
-adapts like a trust region: it grows after a probe that lowers ``eps`` and halves after
-one that does not. The controller *converges* when ``|eps_dot|`` stays under
+tangential gradient is largest moves against it by the Gauss-Newton step of the local model
+(the residual ``rho`` linearised along the move; ``eps = |rho|^2`` is minimised there, see
+:meth:`GraspController.model_step`), at most ``trust`` metres. The trust region grows after
+a probe that lowers ``eps`` and halves after one that does not. The controller *converges* when ``|eps_dot|`` stays under
 ``eps_dot_tol`` for ``settle`` probes, when ``eps`` is under ``eps_goal``, or when the
 trust region shrinks under ``min_step`` (no probe reduces ``eps``); it *fails* when its
 fingers lose contact or no finger can reach any step.
@@ -41,6 +42,11 @@ from .wrench import (
 )
 
 
+#: Names the controller's algorithm for caches of its results (e.g. the visual context's
+#: labelled data): change it whenever a change of this module changes what pi_c does.
+ALGORITHM = "gauss-newton-step/1"
+
+
 class Status(enum.Enum):
     RUNNING = "running"
     CONVERGED = "converged"
@@ -62,7 +68,6 @@ class ControllerParams:
     shrink: float = 0.5
     prior_curvature: float = 25.0
     max_curvature: float = 200.0
-    step_back: bool = False
 
 
 @dataclass
@@ -84,7 +89,6 @@ class GraspController:
     trust: float = 0.0
     curvature: dict[str, float] = field(default_factory=dict)
     _quiet: int = 0
-    _undo: tuple[str, np.ndarray] | None = None
     status: Status = Status.RUNNING
 
     def begin(self) -> None:
@@ -92,7 +96,6 @@ class GraspController:
         self.trust = self.params.initial_step
         self.curvature = {label: self.params.prior_curvature for label in self.labels}
         self._quiet = 0
-        self._undo = None
         self.status = Status.RUNNING
 
     def descent_directions(self, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
@@ -105,6 +108,27 @@ class GraspController:
         kappa = np.array([self.curvature[label] for label in self.labels])[:, None]
         gradient = grad_p - kappa * grad_n
         return gradient - np.sum(gradient * normals, axis=1, keepdims=True) * normals
+
+    def model_step(self, points: np.ndarray, normals: np.ndarray, i: int, u: np.ndarray, slope: float) -> float:
+        """Metres to move contact *i* along the unit tangent *u* (Gauss-Newton).
+
+        ``rho`` is linearised along the move, ``rho(t) = rho + t J u`` (``J u`` by a forward
+        difference of the local model: the contact moves, its normal turns by the
+        curvature), so ``eps(t) = |rho(t)|^2`` is least at ``t = slope / (2 |J u|^2)``, with
+        ``slope = -d eps / dt > 0``. The step shrinks to zero at a minimum where eps stays
+        positive (two fingers on a triangle): there the gradient vanishes but ``J u`` does
+        not. The linear extrapolation to ``eps = 0``, ``eps / slope``, grows without bound
+        near such a minimum and threw fingers off their faces (measured: median probes of
+        the two-fingered controllers on triangles 19-21 with it, 12-14 with this step)."""
+        h = 1e-5
+        moved_p, moved_n = points.copy(), normals.copy()
+        moved_p[i] = points[i] + h * u
+        turned = normals[i] - h * self.curvature[self.labels[i]] * u
+        moved_n[i] = turned / np.linalg.norm(turned)
+        scale = self.params.length_scale
+        ju = (wrench_residual(moved_p, moved_n, length_scale=scale) - wrench_residual(points, normals, length_scale=scale)) / h
+        curvature = float(ju @ ju)
+        return slope / (2.0 * curvature) if curvature > 0 else self.trust
 
     def _learn_curvature(self, label: str, before: tuple[np.ndarray, np.ndarray], world) -> None:
         reading = world.read(label)
@@ -140,15 +164,12 @@ class GraspController:
         eps = squared_residual(points, normals, length_scale=p.length_scale)
         if eps <= p.eps_goal:
             return self._finish(Status.CONVERGED, eps, 0.0, reason="eps under goal")
-        if self._undo is not None:
-            return self._step_back(world, eps)
         tangential = self.descent_directions(points, normals)
         norms = np.linalg.norm(tangential, axis=1)
         for i in np.argsort(-norms, kind="stable"):
             if norms[i] < 1e-12:
                 break
-            # The linear model predicts eps = 0 after eps / |g|; never step further.
-            length = min(self.trust, eps / norms[i])
+            length = min(self.trust, self.model_step(points, normals, i, -tangential[i] / norms[i], norms[i]))
             if length < p.min_step:
                 continue
             result = world.probe(self.labels[i], -tangential[i] / norms[i] * length)
@@ -164,26 +185,11 @@ class GraspController:
             eps_dot = after - eps
             self.observations.append((eps, eps_dot))
             self.trust = min(p.max_step, self.trust * (p.grow if eps_dot < 0 else p.shrink))
-            if p.step_back and eps_dot > p.eps_dot_tol:
-                self._undo = (self.labels[i], points[i])
             self._quiet = self._quiet + 1 if abs(eps_dot) < p.eps_dot_tol else 0
             if after <= p.eps_goal or self._quiet >= p.settle or self.trust < p.min_step:
                 return self._finish(Status.CONVERGED, after, eps_dot, self.labels[i], "attractor reached")
             return StepResult(Status.RUNNING, after, eps_dot, self.labels[i])
         return self._finish(Status.CONVERGED, eps, 0.0, reason="no tangential gradient")
-
-    def _step_back(self, world, eps: float) -> StepResult:
-        """Undo a move that raised eps: probe back towards the contact's previous position."""
-        label, previous = self._undo
-        self._undo = None
-        result = world.probe(label, previous - world.read(label).position)
-        if result.outcome.name != "CONTACT":
-            return StepResult(Status.RUNNING, eps, 0.0, label, "could not step back")
-        after = self.residual(world)
-        if after is None:
-            return self._finish(Status.FAILED, eps, 0.0, label, "a finger lost contact")
-        self.observations.append((eps, after - eps))
-        return StepResult(Status.RUNNING, after, after - eps, label, "stepped back")
 
     def _finish(self, status: Status, eps: float, eps_dot: float, finger=None, reason="") -> StepResult:
         self.status = status
