@@ -81,3 +81,17 @@ def test_unknown_family_and_ground_truth_is_frozen(tmp_path):
         obj.pose[0, 3] = 1.0
     path = obj.write_obj(tmp_path)
     assert path.read_text().startswith("v ") and path == obj.write_obj(tmp_path)
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_a_new_pose_keeps_the_shape_and_draws_a_new_yaw(family):
+    from controlbasis_plugins.dart.objects import in_new_pose
+
+    shape = sample_object(family, np.random.default_rng(3))
+    posed = [in_new_pose(shape, np.random.default_rng(seed)) for seed in range(8)]
+    for obj in posed:
+        assert obj.dimensions == shape.dimensions and obj.symmetry_order == shape.symmetry_order
+        if shape.polygon is not None:
+            np.testing.assert_array_equal(obj.polygon, shape.polygon)
+        assert obj.centre[2] == pytest.approx(shape.height / 2.0)
+    assert len({round(obj.yaw, 9) for obj in posed}) == 8

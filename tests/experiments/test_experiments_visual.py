@@ -72,6 +72,22 @@ def tiny_settings(cache_dir=None, seed=0, **data) -> DataSettings:
 # --- data ---------------------------------------------------------------------------------------
 
 
+def test_objects_are_new_shapes_or_poses_of_a_fixed_pool():
+    from controlbasis_plugins.experiments.trials import TrialSetup, begin_trial
+
+    fresh = [visual_data.visual_object(0, "triangular_prism", 0, "p", i) for i in range(4)]
+    assert len({tuple(np.round(o.polygon.ravel(), 9)) for o in fresh}) == 4
+    # With 0 the object is the one begin_trial samples for the same phase and index.
+    world = types.SimpleNamespace(reseed=lambda rng: None, reset=lambda obj, yaw: setattr(world, "obj", obj))
+    begin_trial(world, TrialSetup("triangular_prism", 0.0, 0, "p", 2))
+    np.testing.assert_array_equal(world.obj.polygon, fresh[2].polygon)
+    np.testing.assert_array_equal(world.obj.pose, fresh[2].pose)
+    pooled = [visual_data.visual_object(0, "triangular_prism", 2, "p", i) for i in range(6)]
+    shapes = [tuple(np.round(o.polygon.ravel(), 9)) for o in pooled]
+    assert len(set(shapes)) == 2 and shapes[0] == shapes[2] == shapes[4] and shapes[1] == shapes[3] == shapes[5]
+    assert len({round(o.yaw, 9) for o in pooled}) == 6  # every object in its own pose
+
+
 def test_smoothing_pools_equivalent_orientations():
     yaws = np.array([0.0, math.pi / 2, math.pi, 3 * math.pi / 2])
     values = np.array([1.0, 0.0, 0.5, 0.0])

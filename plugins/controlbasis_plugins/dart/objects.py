@@ -176,6 +176,14 @@ def sample_object(family: str, rng: np.random.Generator) -> ObjectSpec:
     return ObjectSpec(family, dims, _pose(yaw, x, y, height / 2.0), order, polygon)
 
 
+def in_new_pose(obj: ObjectSpec, rng: np.random.Generator) -> ObjectSpec:
+    """*obj*'s shape in a fresh random pose: yaw in [0, 2 pi) and position jitter on the
+    table as :func:`sample_object` draws them, from *rng*."""
+    yaw = rng.uniform(0.0, 2.0 * math.pi)
+    x, y = rng.uniform(-POSITION_JITTER, POSITION_JITTER, size=2)
+    return ObjectSpec(obj.family, dict(obj.dimensions), _pose(yaw, x, y, obj.height / 2.0), obj.symmetry_order, obj.polygon)
+
+
 def cylinder(radius: float, height: float, yaw: float = 0.0, xy: tuple[float, float] = (0.0, 0.0)) -> ObjectSpec:
     """A given cylinder standing on the table (for tests and hand-made scenes)."""
     return ObjectSpec("cylinder", {"radius": radius, "height": height}, _pose(yaw, *xy, height / 2.0), None)

@@ -43,7 +43,7 @@ from .common import ControlModel, WorldModel, _Strict, score_of, stats
 from .figures import new_figure, save
 from .progress import progress_bar
 from .trials import TrialSetup, begin_trial, run_to_convergence, setups, trial_rng, true_mu0
-from .visual_data import GRASP_CONTROLLERS, CameraModel, DataModel, DataSettings, build_data, object_image
+from .visual_data import GRASP_CONTROLLERS, CameraModel, DataModel, DataSettings, build_data, object_image, visual_object
 
 CONDITIONS = ("native_two", "native_three", "visual")
 PRISMS = ("rectangular_prism", "triangular_prism")
@@ -156,12 +156,12 @@ def recommend_grasp(learner, image: np.ndarray, camera) -> tuple[tuple[str, ...]
 
 def grasp_trial(task: tuple) -> dict:
     """Run each ``(condition, finger labels, hand yaw)`` on one setup's object (a map_tasks task)."""
-    world_config, setup, conditions, control, timeout, beta = task
+    world_config, setup, obj, conditions, control, timeout, beta = task
     world = world_config.world()
     out = {}
     for name, labels, yaw in conditions:
-        begin_trial(world, setup)  # the same object and tactile noise stream for every condition
-        world.reset(world.object, yaw)
+        begin_trial(world, setup)  # the same tactile noise stream for every condition
+        world.reset(obj, yaw)
         run = run_to_convergence(world, labels, control, timeout)
         out[name] = {"score": score_of(true_mu0(world, labels, beta)), "probes": run.probes,
                      "controller": run.controller, "status": run.status}
@@ -220,14 +220,12 @@ def run(context: RunContext) -> dict:
     learner = load_learner(context.out / "visual_learner.json", trial_rng(context.seed, "visual/recommend", 0))
     timing["learning_s"] = time.perf_counter() - started
 
-    from ..dart.objects import sample_object
-
     started = time.perf_counter()
     camera = params.camera.camera()
     trial_setups = grasp_setups(context.seed, schedule.trials.evaluation, params.grasp_families)
     tasks, recommendations = [], []
     for setup in trial_setups:
-        obj = sample_object(setup.family, setup.rng())  # the object begin_trial will sample
+        obj = visual_object(context.seed, setup.family, params.data.shapes_per_family, setup.phase, setup.index)
         image = object_image(obj, camera, trial_rng(context.seed, f"{setup.phase}/image", setup.index))
         recommended = recommend_grasp(learner, image, camera)
         recommendations.append(recommended)
@@ -237,7 +235,7 @@ def run(context: RunContext) -> dict:
         conditions = [("native_two", GRASP_CONTROLLERS["two"], setup.theta_h),
                       ("native_three", GRASP_CONTROLLERS["three"], setup.theta_h),
                       ("visual", *visual)]
-        tasks.append((world_config, setup, conditions, control, timeout, params.beta))
+        tasks.append((world_config, setup, obj, conditions, control, timeout, params.beta))
     with progress_bar(len(tasks), "visual grasping", context.progress) as bar:
         results = map_tasks(grasp_trial, tasks, context.executor,
                             on_result=lambda i, r: bar.update())

@@ -102,6 +102,11 @@ class DataModel(_Strict):
         default_factory=lambda: {"cylinder": 6, "rectangular_prism": 30, "triangular_prism": 30},
         description="objects per family (cylinders get no features; they test that nothing is learned from them)",
     )
+    shapes_per_family: int = Field(
+        default=0, ge=0,
+        description="0: every object a new random shape; N: N shapes per family, drawn once per seed, "
+                    "each object one of them in a random pose (the paper's setting: 1)",
+    )
     candidates: int = Field(default=24, ge=2, description="hand orientations tried per grasp type")
     probe_cost: float = Field(default=0.3, ge=0, description="utility lost per timeout's worth of probes")
     smoothing_deg: float = Field(default=10.0, gt=0)
@@ -213,15 +218,27 @@ def object_image(obj, camera, rng: np.random.Generator) -> np.ndarray:
     return render(camera, [Mesh(*obj.mesh())], rng)
 
 
+def visual_object(seed: int, family: str, shapes_per_family: int, phase: str, index: int):
+    """Object *index* of *phase*: a new random shape (``shapes_per_family = 0``), or shape
+    ``index % shapes_per_family`` of the family's pool in a random pose. With 0 this is the
+    object :func:`~.trials.begin_trial` samples for a setup of that phase and index."""
+    from ..dart.objects import in_new_pose, sample_object
+
+    rng = trial_rng(seed, phase, index)
+    if shapes_per_family == 0:
+        return sample_object(family, rng)
+    shape = sample_object(family, trial_rng(seed, f"visual-shapes/{family}", index % shapes_per_family))
+    return in_new_pose(shape, rng)
+
+
 def label_object(task: tuple) -> dict[str, Any]:
     """Render one object and grasp it from every candidate orientation (a map_tasks task)."""
     from ..dart.camera import world_yaw_to_image_angle
-    from ..dart.objects import sample_object
 
     settings, family, index = task
     data = settings.data
     phase = f"visual-data/{family}"
-    obj = sample_object(family, trial_rng(settings.seed, phase, index))
+    obj = visual_object(settings.seed, family, data.shapes_per_family, phase, index)
     camera = settings.camera.camera()
     image = object_image(obj, camera, trial_rng(settings.seed, phase + "/image", index))
     world = settings.world.world()
