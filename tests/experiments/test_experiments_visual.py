@@ -222,6 +222,18 @@ def small(tmp_path):
                    triangular_prism=7, candidates=8, max_epochs=1)
 
 
+def test_the_oracle_grasps_each_test_object_from_its_own_best_labelled_grasp(tmp_path):
+    path = reduced("visual_context", tmp_path, evaluation=6, cylinder=1, rectangular_prism=7,
+                   triangular_prism=7, candidates=8, max_epochs=1, oracle="true")
+    summary = run(path, tmp_path / "oracle", workers=2)
+    oracle, two = summary["grasping"]["oracle"], summary["grasping"]["native_two"]
+    assert STATS <= set(oracle) and oracle["n"] == 6 and set(oracle["per_family"]) == set(PRISMS)
+    # The best of 2 x 8 candidate grasps of the same object beats one random orientation.
+    assert oracle["mean_score"] >= two["mean_score"]
+    assert oracle["median_probes"] <= two["median_probes"]
+    assert {"fig16_scores.png", "fig16_probes.png"} <= set(summary["figures"])
+
+
 def test_reduced_run_summary_figures_and_cache(tmp_path):
     path = small(tmp_path)
     summary = run(path, tmp_path / "a", workers=2)

@@ -17,6 +17,11 @@ Three phases:
    ``grasping.visual.fallbacks``). Scores are ``1 - mu0`` of the true contacts; probes
    are the world's probe count.
 
+With ``parameters.oracle``, each test object is also labelled as the data are (both grasp
+types from every candidate orientation, in DART) and grasped afresh from its own best
+grasp: ``grasping.oracle``, what a perfect recommendation could reach with these
+controllers (it costs ``data.candidates`` x 2 runs per test object).
+
 ``summary.targets`` checks the paper's finding per family: the visual condition's
 ``frac_above_0_7`` at least that of the better native controller, its median probes at
 most half of each native controller's, and at most ``long_trial_limit`` of its trials
@@ -43,7 +48,16 @@ from .common import ControlModel, WorldModel, _Strict, score_of, stats
 from .figures import new_figure, save
 from .progress import progress_bar
 from .trials import TrialSetup, begin_trial, run_to_convergence, setups, trial_rng, true_mu0
-from .visual_data import GRASP_CONTROLLERS, CameraModel, DataModel, DataSettings, build_data, object_image, visual_object
+from .visual_data import (
+    GRASP_CONTROLLERS,
+    CameraModel,
+    DataModel,
+    DataSettings,
+    build_data,
+    grasp_candidates,
+    object_image,
+    visual_object,
+)
 
 CONDITIONS = ("native_two", "native_three", "visual")
 PRISMS = ("rectangular_prism", "triangular_prism")
@@ -82,6 +96,7 @@ class VisualParameters(_Strict):
     grasp_families: tuple[str, ...] = PRISMS
     figure_features: int = Field(default=2, ge=1, description="features per grasp type drawn in Fig. 13")
     long_trial_limit: float = Field(default=0.1, ge=0, le=1, description="'nearly gone': share of trials over 20 probes")
+    oracle: bool = Field(default=False, description="also grasp every test object from its own best labelled grasp")
 
 
 # --- learning ----------------------------------------------------------------------------------
@@ -168,6 +183,13 @@ def grasp_trial(task: tuple) -> dict:
     return out
 
 
+def oracle_task(task: tuple) -> tuple[tuple[str, ...], float]:
+    """The finger labels and world yaw of *obj*'s best labelled grasp (a map_tasks task)."""
+    settings, obj, phase, index = task
+    found = grasp_candidates(settings, obj, phase, index)
+    return GRASP_CONTROLLERS[found["grasp_type"]], float(found["best"][found["grasp_type"]]["hand_yaw"])
+
+
 def grasp_setups(seed: int, n: int, families: Sequence[str]) -> list[TrialSetup]:
     """*n* setups split evenly over *families* (the first ones get the remainder)."""
     out = []
@@ -223,9 +245,15 @@ def run(context: RunContext) -> dict:
     started = time.perf_counter()
     camera = params.camera.camera()
     trial_setups = grasp_setups(context.seed, schedule.trials.evaluation, params.grasp_families)
+    objects = [visual_object(context.seed, s.family, params.data.shapes_per_family, s.phase, s.index)
+               for s in trial_setups]
+    oracles = [None] * len(objects)
+    if params.oracle:
+        jobs = [(settings, obj, f"{s.phase}/oracle", s.index) for s, obj in zip(trial_setups, objects)]
+        with progress_bar(len(jobs), "oracle labels", context.progress) as bar:
+            oracles = map_tasks(oracle_task, jobs, context.executor, on_result=lambda i, r: bar.update())
     tasks, recommendations = [], []
-    for setup in trial_setups:
-        obj = visual_object(context.seed, setup.family, params.data.shapes_per_family, setup.phase, setup.index)
+    for setup, obj, oracle in zip(trial_setups, objects, oracles):
         image = object_image(obj, camera, trial_rng(context.seed, f"{setup.phase}/image", setup.index))
         recommended = recommend_grasp(learner, image, camera)
         recommendations.append(recommended)
@@ -235,6 +263,8 @@ def run(context: RunContext) -> dict:
         conditions = [("native_two", GRASP_CONTROLLERS["two"], setup.theta_h),
                       ("native_three", GRASP_CONTROLLERS["three"], setup.theta_h),
                       ("visual", *visual)]
+        if oracle is not None:
+            conditions.append(("oracle", tuple(oracle[0]), oracle[1]))
         tasks.append((world_config, setup, obj, conditions, control, timeout, params.beta))
     with progress_bar(len(tasks), "visual grasping", context.progress) as bar:
         results = map_tasks(grasp_trial, tasks, context.executor,
@@ -254,7 +284,8 @@ def summarise(context, data, cv, trained, learner, trial_setups, recommendations
         table["per_family"] = {f: grasp_stats([r for r, fam in zip(rows, families) if fam == f]) for f in grasp_families}
         return table
 
-    grasping = {name: condition(name) for name in CONDITIONS}
+    conditions = [c for c in (*CONDITIONS, "oracle") if results and c in results[0]]
+    grasping = {name: condition(name) for name in conditions}
     grasping["visual"]["fallbacks"] = sum(r is None for r in recommendations)
     grasping["visual"]["controllers"] = {
         f: {g: sum(r is not None and r[2].grasp_type == g and fam == f for r, fam in zip(recommendations, families))
@@ -283,8 +314,8 @@ def summarise(context, data, cv, trained, learner, trial_setups, recommendations
     figures = context.out / "figures"
     fig15_orientation_errors(figures / "fig15_orientation_errors.png", cv, test_fams)
     fig13_mixtures(figures / "fig13_mixtures.png", learner, params.figure_features)
-    fig16_grasping(figures / "fig16_scores.png", results, families, "score")
-    fig16_grasping(figures / "fig16_probes.png", results, families, "probes")
+    fig16_grasping(figures / "fig16_scores.png", results, families, "score", conditions)
+    fig16_grasping(figures / "fig16_probes.png", results, families, "probes", conditions)
 
     labels = data.labels
     return {
@@ -396,14 +427,15 @@ def fig13_mixtures(path: Path, learner, per_type: int) -> Path:
     return save(figure, path)
 
 
-def fig16_grasping(path: Path, results: list[dict], families: list[str], field: str) -> Path:
-    """Histograms of scores or probe counts: rows are families, columns the conditions
+def fig16_grasping(path: Path, results: list[dict], families: list[str], field: str,
+                   conditions: Sequence[str] = CONDITIONS) -> Path:
+    """Histograms of scores or probe counts: rows are families, columns the *conditions*
     (the paper's Fig. 16)."""
     fams = list(dict.fromkeys(families))
-    figure, axes = new_figure(3.0 * len(CONDITIONS), 2.6 * max(1, len(fams)), ncols=len(CONDITIONS), nrows=max(1, len(fams)))
+    figure, axes = new_figure(3.0 * len(conditions), 2.6 * max(1, len(fams)), ncols=len(conditions), nrows=max(1, len(fams)))
     bins = np.linspace(0.0, 1.0, 11) if field == "score" else np.arange(0, 52, 2)
     for row, family in enumerate(fams):
-        for col, name in enumerate(CONDITIONS):
+        for col, name in enumerate(conditions):
             ax = axes[row][col]
             values = np.array([r[name][field] for r, f in zip(results, families) if f == family], float)
             ax.hist(values, bins=bins, color="0.45", edgecolor="black")

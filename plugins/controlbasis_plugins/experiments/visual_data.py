@@ -231,16 +231,11 @@ def visual_object(seed: int, family: str, shapes_per_family: int, phase: str, in
     return in_new_pose(shape, rng)
 
 
-def label_object(task: tuple) -> dict[str, Any]:
-    """Render one object and grasp it from every candidate orientation (a map_tasks task)."""
-    from ..dart.camera import world_yaw_to_image_angle
-
-    settings, family, index = task
+def grasp_candidates(settings: DataSettings, obj, phase: str, index: int) -> dict[str, Any]:
+    """Both grasp types run on *obj* from every candidate hand yaw (tactile noise from
+    ``(phase, type, index, candidate)``); the best orientation of each type by smoothed
+    utility, and the type of larger utility (module docstring)."""
     data = settings.data
-    phase = f"visual-data/{family}"
-    obj = visual_object(settings.seed, family, data.shapes_per_family, phase, index)
-    camera = settings.camera.camera()
-    image = object_image(obj, camera, trial_rng(settings.seed, phase + "/image", index))
     world = settings.world.world()
     yaws = candidate_yaws(data.candidates)
     scores = np.zeros((len(GRASP_CONTROLLERS), len(yaws)))
@@ -252,14 +247,30 @@ def label_object(task: tuple) -> dict[str, Any]:
             run = run_to_convergence(world, labels, settings.control, settings.timeout_probes)
             scores[t, c] = score_of(true_mu0(world, labels, settings.beta))
             probes[t, c] = run.probes
-    best = {}
-    for t, grasp_type in enumerate(GRASP_CONTROLLERS):
-        best[grasp_type] = best_orientation(
+    best = {
+        grasp_type: best_orientation(
             scores[t], probes[t], yaws, obj.symmetry_order, probe_cost=data.probe_cost,
             timeout=settings.timeout_probes, width=max(math.radians(data.smoothing_deg), math.pi / data.candidates),
         )
-        best[grasp_type]["hand_image_angle"] = float(world_yaw_to_image_angle(best[grasp_type]["hand_yaw"], camera.yaw))
+        for t, grasp_type in enumerate(GRASP_CONTROLLERS)
+    }
     grasp_type = max(GRASP_CONTROLLERS, key=lambda g: best[g]["utility"])  # ties: two fingers
+    return {"scores": scores, "probes": probes, "best": best, "grasp_type": grasp_type}
+
+
+def label_object(task: tuple) -> dict[str, Any]:
+    """Render one object and grasp it from every candidate orientation (a map_tasks task)."""
+    from ..dart.camera import world_yaw_to_image_angle
+
+    settings, family, index = task
+    phase = f"visual-data/{family}"
+    obj = visual_object(settings.seed, family, settings.data.shapes_per_family, phase, index)
+    camera = settings.camera.camera()
+    image = object_image(obj, camera, trial_rng(settings.seed, phase + "/image", index))
+    found = grasp_candidates(settings, obj, phase, index)
+    best, grasp_type = found["best"], found["grasp_type"]
+    for g in GRASP_CONTROLLERS:
+        best[g]["hand_image_angle"] = float(world_yaw_to_image_angle(best[g]["hand_yaw"], camera.yaw))
     label = {
         "family": family,
         "symmetry_order": obj.symmetry_order,
@@ -269,7 +280,7 @@ def label_object(task: tuple) -> dict[str, Any]:
         "hand_image_angle": best[grasp_type]["hand_image_angle"],
         "best": best,
     }
-    return {"image": image, "scores": scores, "probes": probes, "label": label}
+    return {"image": image, "scores": found["scores"], "probes": found["probes"], "label": label}
 
 
 def candidate_yaws(n: int) -> np.ndarray:
