@@ -127,8 +127,8 @@ class GraspController:
         moved_n[i] = turned / np.linalg.norm(turned)
         scale = self.params.length_scale
         ju = (wrench_residual(moved_p, moved_n, length_scale=scale) - wrench_residual(points, normals, length_scale=scale)) / h
-        curvature = float(ju @ ju)
-        return slope / (2.0 * curvature) if curvature > 0 else self.trust
+        ju_squared = float(ju @ ju)  # half of d^2 eps / dt^2 in the Gauss-Newton model
+        return slope / (2.0 * ju_squared) if ju_squared > 0 else self.trust
 
     def _learn_curvature(self, label: str, before: tuple[np.ndarray, np.ndarray], world) -> None:
         reading = world.read(label)
