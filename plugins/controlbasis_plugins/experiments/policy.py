@@ -27,8 +27,8 @@ TERMINATE = "terminate"
 START = ("start",)
 # The state holds no history (how many switches came before, say), as the paper's: a
 # history splits the few trials that switch at all over more states. Measured with
-# schedules/haptic_grasp.toml, seeds 0-9: learned 0.922 +- 0.039 of scores above 0.7
-# without it, 0.910 +- 0.028 with the switch count (capped at 3) in the state.
+# schedules/haptic_grasp.toml (alpha 0.3), seeds 0-9: learned 0.922 +- 0.039 of scores
+# above 0.7 without it, 0.910 +- 0.028 with the switch count (capped at 3) in the state.
 
 
 @dataclass
