@@ -39,6 +39,7 @@ from .wrench import (
     residual_gradient,
     squared_residual,
     wrench_residual,
+    wrench_residual_batch,
 )
 
 
@@ -125,8 +126,9 @@ class GraspController:
         moved_p[i] = points[i] + h * u
         turned = normals[i] - h * self.curvature[self.labels[i]] * u
         moved_n[i] = turned / np.linalg.norm(turned)
-        scale = self.params.length_scale
-        ju = (wrench_residual(moved_p, moved_n, length_scale=scale) - wrench_residual(points, normals, length_scale=scale)) / h
+        rho, moved = wrench_residual_batch(np.stack([points, moved_p]), np.stack([normals, moved_n]),
+                                           length_scale=self.params.length_scale)
+        ju = (moved - rho) / h
         ju_squared = float(ju @ ju)  # half of d^2 eps / dt^2 in the Gauss-Newton model
         return slope / (2.0 * ju_squared) if ju_squared > 0 else self.trust
 
