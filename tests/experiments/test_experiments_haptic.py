@@ -5,8 +5,8 @@ import json
 import pytest
 from experiment_runs import kill_then_resume, run, without_timing
 
-SMALL = {"model_epochs": 8, "training": 800, "evaluation": 60, "temperature_decay": 0.996}
-TINY = {"model_epochs": 2, "training": 60, "evaluation": 4}
+SMALL = {"model_epochs": 8, "training": 800, "evaluation": 60, "temperature_decay": 0.996, "haptic_stop_trials": 100}
+TINY = {"model_epochs": 2, "training": 60, "evaluation": 4, "haptic_stop_trials": 8}
 
 
 def test_reduced_experiment_learns_to_beat_the_native_controllers(reduce, tmp_path):
@@ -15,8 +15,13 @@ def test_reduced_experiment_learns_to_beat_the_native_controllers(reduce, tmp_pa
     assert summary["models"]["datasets"] == 8 * 4 * 3
     assert 0 < summary["models"]["retained"] <= summary["models"]["datasets"]
     assert summary["training"]["trials"] == 800 and len(summary["training"]["learning_curve"]) == 800
-    for name in ("native", "learned", "best_single", "fixed_order"):
+    for name in ("native", "learned", "best_single", "fixed_order", "fixed_order_haptic"):
         assert evaluation[name]["n"] == 60
+    # Told only the haptic state, the fixed order still stops at good grasps more often
+    # than a random native controller does.
+    assert evaluation["fixed_order_haptic"]["frac_above_0_7"] > evaluation["native"]["frac_above_0_7"]
+    stop = json.loads((tmp_path / "run" / "haptic_stop.json").read_text())
+    assert stop["trials"] == 100 and stop["stop_states"] and stop["probes"] > 0
     assert evaluation["best_single"]["controller"] in evaluation["per_controller"]
     assert evaluation["learned"]["mean_score"] > evaluation["native"]["mean_score"]
     assert evaluation["learned"]["frac_above_0_7"] > evaluation["native"]["frac_above_0_7"]
@@ -30,7 +35,7 @@ def test_reduced_experiment_learns_to_beat_the_native_controllers(reduce, tmp_pa
 
 
 def test_kill_and_resume_gives_the_uninterrupted_result(reduce, tmp_path):
-    path = reduce("haptic_grasp", model_epochs=2, training=240, evaluation=4, checkpoint_every=20)
+    path = reduce("haptic_grasp", model_epochs=2, training=240, evaluation=4, checkpoint_every=20, haptic_stop_trials=8)
     reference = run(path, tmp_path / "reference")
     resumed = kill_then_resume(path, tmp_path / "killed", "checkpoint.json", after_trial=40)
     assert json.dumps(without_timing(resumed), sort_keys=True) == json.dumps(without_timing(reference), sort_keys=True)
@@ -55,3 +60,11 @@ def test_full_haptic_experiment_targets(tmp_path):
     assert summary["evaluation"]["learned"]["frac_above_0_7"] > summary["evaluation"]["native"]["frac_above_0_7"]
     assert summary["evaluation"]["learned"]["std_score"] < summary["evaluation"]["native"]["std_score"]
 
+
+
+def test_the_haptic_stop_rule_takes_the_majority_outcome_of_each_state():
+    from controlbasis_plugins.experiments.policy import stop_states_of
+
+    visited = [("a", True), ("a", True), ("a", False), ("b", True), ("b", False), ("c", False)]
+    assert stop_states_of(visited) == {"a"}  # ties do not stop
+    assert stop_states_of([]) == frozenset()

@@ -32,7 +32,7 @@ from ..haptic.context_graph import ContextGraph, draw_phase_portrait
 from ..haptic.models import ModelSet, build_models
 from .common import ControlModel, WorldModel, _Strict, score_of, stats
 from .figures import learning_curves, score_histograms
-from .policy import HapticPolicyRunner
+from .policy import HapticPolicyRunner, stop_states_of
 from .progress import progress_bar
 from .trials import WorldConfig, begin_trial, run_to_convergence, setups, trial_rng, true_mu0
 
@@ -51,6 +51,7 @@ class HapticParameters(_Strict):
     checkpoint_every: int = Field(default=100, ge=1)
     fixed_order: tuple[str, ...] = ("grasp(T,1)", "grasp(T,2)", "grasp(1,2)", "grasp(T,1,2)")
     pass_score: float = Field(default=0.7, ge=0, le=1)
+    haptic_stop_trials: int = Field(default=400, ge=0, description="training trials of the fixed-order policy that stops on haptic states (0: no such baseline)")
     window: int = Field(default=10, ge=1)
     decide_on_pattern: bool = Field(default=True, description="decision points at membership changes, not only at convergence")
 
@@ -176,8 +177,39 @@ def train_phase(context: RunContext, runner: HapticPolicyRunner, families, on_tr
 # --- phase 3: evaluation ---------------------------------------------------------------------
 
 
+def haptic_stop_trial(task: tuple) -> dict:
+    """Every controller of *order* in turn on one setup: ``(haptic state, good)`` after each."""
+    schedule, world_config, models_path, params, setup, order = task
+    runner = _runner(schedule, world_config, _models_cached(models_path), params)
+    visited = []
+    episode = runner.fixed_order(setup, list(order), params.pass_score, stop_states=frozenset(), visited=visited)
+    return {"visited": visited, "probes": episode.probes}
+
+
+def haptic_stop_phase(context: RunContext, world_config, families) -> frozenset[str] | None:
+    """The stop states of the fixed-order policy told only the haptic state (a baseline that
+    says how much the state itself allows): the states after which most of
+    ``haptic_stop_trials`` training setups' grasps scored above the pass score."""
+    schedule, params = context.schedule, context.parameters
+    n = params.haptic_stop_trials
+    if n == 0:
+        return None
+    path = context.out / "haptic_stop.json"
+    if context.resume and path.exists():
+        return frozenset(read_json(path)["stop_states"])
+    models_path = str((context.out / "models.json").resolve())
+    tasks = [(schedule, world_config, models_path, params, s, params.fixed_order)
+             for s in setups(context.seed, "train", n, families)]
+    with progress_bar(len(tasks), "haptic stop rule", context.progress) as bar:
+        runs = map_tasks(haptic_stop_trial, tasks, context.executor, on_result=lambda i, r: bar.update())
+    stop = stop_states_of([tuple(v) for run in runs for v in run["visited"]])
+    write_json(path, {"trials": n, "order": list(params.fixed_order), "stop_states": sorted(stop),
+                      "probes": sum(run["probes"] for run in runs)})
+    return stop
+
+
 def evaluation_trial(task: tuple) -> dict:
-    schedule, world_config, models_path, params, learner_json, setup, order = task
+    schedule, world_config, models_path, params, learner_json, setup, order, stop_states = task
     models = _models_cached(models_path)
     runner = _runner(schedule, world_config, models, params)
     world = runner.world
@@ -190,6 +222,9 @@ def evaluation_trial(task: tuple) -> dict:
     out["learned"] = {"score": learned.score, "probes": learned.probes, "controllers": learned.controllers}
     fixed = runner.fixed_order(setup, list(order), params.pass_score)
     out["fixed_order"] = {"score": fixed.score, "probes": fixed.probes}
+    if stop_states is not None:
+        haptic = runner.fixed_order(setup, list(order), params.pass_score, stop_states=frozenset(stop_states))
+        out["fixed_order_haptic"] = {"score": haptic.score, "probes": haptic.probes}
     return out
 
 
@@ -202,12 +237,15 @@ def _models_cached(path: str) -> ModelSet:
     return _MODELS[path]
 
 
-def evaluate_phase(context: RunContext, world_config, learner: QLearner, families) -> list[dict]:
+def evaluate_phase(context: RunContext, world_config, learner: QLearner, families,
+                   stop_states: frozenset[str] | None = None) -> list[dict]:
     schedule, params = context.schedule, context.parameters
     trial_setups = setups(context.seed, "eval", schedule.trials.evaluation, families)
     models_path = str((context.out / "models.json").resolve())
     learner_json = learner.to_json()
-    tasks = [(schedule, world_config, models_path, params, learner_json, s, params.fixed_order) for s in trial_setups]
+    stop = None if stop_states is None else sorted(stop_states)
+    tasks = [(schedule, world_config, models_path, params, learner_json, s, params.fixed_order, stop)
+             for s in trial_setups]
     with progress_bar(len(tasks), "evaluation", context.progress) as bar:
         return map_tasks(evaluation_trial, tasks, context.executor, on_result=lambda i, r: bar.update())
 
@@ -229,7 +267,10 @@ def run(context: RunContext) -> dict:
     training = train_phase(context, runner, families)
     timing["training_s"] = time.perf_counter() - started
     started = time.perf_counter()
-    results = evaluate_phase(context, world_config, training["learner"], families)
+    stop_states = haptic_stop_phase(context, world_config, families)
+    timing["haptic_stop_s"] = time.perf_counter() - started
+    started = time.perf_counter()
+    results = evaluate_phase(context, world_config, training["learner"], families, stop_states)
     timing["evaluation_s"] = time.perf_counter() - started
     return summarise(context, basis, families, models, training, results, timing)
 
@@ -267,6 +308,12 @@ def summarise(context, basis, families, models: ModelSet, training: dict, result
             "best_single": table(alone[best], f)}
         for f in families
     }
+    haptic = [r["fixed_order_haptic"] for r in results if "fixed_order_haptic" in r]
+    if haptic:
+        evaluation["fixed_order_haptic"] = {"order": list(params.fixed_order),
+                                            "training_trials": params.haptic_stop_trials, **table(haptic)}
+        for f in families:
+            per_object[f]["fixed_order_haptic"] = table(haptic, f)
     curve = training["curve"]
     window = params.window
     moving = [float(np.mean(curve[max(0, i + 1 - window): i + 1])) for i in range(len(curve))]
@@ -285,9 +332,11 @@ def summarise(context, basis, families, models: ModelSet, training: dict, result
                          {f"{f}: native": [native[i]["score"] for i in rows],
                           f"{f}: learned": [learned[i]["score"] for i in rows]})
     _context_graphs(context.out, models, training["transitions"])
+    stop_run = context.out / "haptic_stop.json"
     total_probes = read_json(context.out / "models_run.json")["probes"] + training["probes"] + sum(
-        sum(a["probes"] for a in r["alone"].values()) + r["learned"]["probes"] + r["fixed_order"]["probes"] for r in results
-    )
+        sum(a["probes"] for a in r["alone"].values()) + r["learned"]["probes"] + r["fixed_order"]["probes"]
+        + r.get("fixed_order_haptic", {}).get("probes", 0) for r in results
+    ) + (read_json(stop_run)["probes"] if haptic and stop_run.exists() else 0)
     return {
         "beta": params.beta,
         "models": models.counts(),

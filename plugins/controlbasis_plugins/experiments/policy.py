@@ -12,10 +12,11 @@ configuration's true contacts, on termination or when the probe budget runs out.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Container
 from dataclasses import dataclass, field
 
 from controlbasis.kernel import Session
-from controlbasis.learning.qlearning import QLearner
+from controlbasis.learning.qlearning import QLearner, canonical_key
 
 from ..grasp.controller import ControllerParams, GraspController, Status
 from ..haptic.membership import MembershipEstimator
@@ -142,9 +143,15 @@ class HapticPolicyRunner:
     def score(self, controller: str) -> float:
         return score_of(true_mu0(self.world, self.labels[controller], self.beta))
 
-    def fixed_order(self, setup: TrialSetup, order: list[str], pass_score: float) -> Episode:
+    def fixed_order(self, setup: TrialSetup, order: list[str], pass_score: float,
+                    stop_states: Container | None = None, visited: list | None = None) -> Episode:
         """Try *order*'s controllers in turn, each to convergence; stop once the *sensed*
-        score passes *pass_score* (the hand-written baseline of MATH.md section 2)."""
+        score passes *pass_score* (the hand-written baseline of MATH.md section 2).
+
+        With *stop_states*, stop instead once the haptic state ``(controller, pattern,
+        status)`` (as :func:`canonical_key`) is one of them: the same policy, told only
+        what the learned policy is told. *visited*, a list, receives
+        ``(state key, true score > pass_score)`` after every controller."""
         world, session = self.world, self.session
         session.reset_trial()
         begin_trial(world, setup)
@@ -154,18 +161,40 @@ class HapticPolicyRunner:
                 break
             session.activate(name)
             used.append(name)
-            if not switch_fingers(world, self.labels[name]):
+            estimator, pattern = self.estimators[name], frozenset()
+            estimator.reset()
+            placed = switch_fingers(world, self.labels[name])
+            if not placed:
                 session.failed(name)
-                continue
-            controller = GraspController(self.labels[name], self.control)
-            controller.begin()
-            status = Status.RUNNING
-            while status is Status.RUNNING and world.probes - start < self.timeout:
-                status = controller.step(world).status
-            if status is Status.CONVERGED:
-                session.converged(name)
-            elif status is Status.FAILED:
-                session.failed(name)
-            if score_of(sensed_mu0(world, self.labels[name], self.beta)) > pass_score:
+                status = Status.FAILED
+            else:
+                controller = GraspController(self.labels[name], self.control)
+                controller.begin()
+                status = Status.RUNNING
+                while status is Status.RUNNING and world.probes - start < self.timeout:
+                    seen = len(controller.observations)
+                    status = controller.step(world).status
+                    if len(controller.observations) > seen:
+                        pattern = estimator.update(controller.observations[-1]) or pattern
+                if status is Status.CONVERGED:
+                    session.converged(name)
+                elif status is Status.FAILED:
+                    session.failed(name)
+            state = canonical_key((name, tuple(sorted(pattern)), status.value))
+            if visited is not None:
+                visited.append((state, self.score(name) > pass_score))
+            if stop_states is None:
+                if placed and score_of(sensed_mu0(world, self.labels[name], self.beta)) > pass_score:
+                    break
+            elif state in stop_states:
                 break
         return Episode(self.score(used[-1]), world.probes - start, len(used), used)
+
+
+def stop_states_of(visited: list[tuple[str, bool]]) -> frozenset[str]:
+    """The haptic states in which most of *visited*'s grasps scored above the pass score
+    (the hindsight stop rule of :meth:`HapticPolicyRunner.fixed_order`)."""
+    counts: dict[str, list[int]] = {}
+    for state, good in visited:
+        counts.setdefault(state, [0, 0])[bool(good)] += 1
+    return frozenset(state for state, (bad, good) in counts.items() if good > bad)
