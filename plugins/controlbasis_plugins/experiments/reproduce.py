@@ -142,6 +142,9 @@ def results_table(results: dict[str, dict]) -> list[str]:
         rows.append(f"| best single controller ({ev['best_single']['controller']}): above 0.7 | — | "
                     f"{_pct(ev['best_single']['frac_above_0_7'])} |")
         rows.append(f"| fixed-order policy: above 0.7 | — | {_pct(ev['fixed_order']['frac_above_0_7'])} |")
+        if "fixed_order_haptic" in ev:
+            rows.append("| fixed-order policy told only the haptic state: above 0.7 | — | "
+                        f"{_pct(ev['fixed_order_haptic']['frac_above_0_7'])} |")
     if native:
         pc = native["per_controller"]
         two, three = pc.get("grasp(T,1)", {}), pc.get("grasp(T,1,2)", {})
