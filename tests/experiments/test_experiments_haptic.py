@@ -26,7 +26,7 @@ def test_reduced_experiment_learns_to_beat_the_native_controllers(reduce, tmp_pa
     assert evaluation["learned"]["mean_score"] > evaluation["native"]["mean_score"]
     assert evaluation["learned"]["frac_above_0_7"] > evaluation["native"]["frac_above_0_7"]
     figures = set(summary["figures"])
-    assert {"learning_curve.png", "histogram_native_vs_learned.png"} <= figures
+    assert {"learning_curve.png", "histogram_native_vs_learned.png", "policies_per_family.png"} <= figures
     assert any(name.startswith("context_graph_") for name in figures)
     assert list((tmp_path / "run").glob("context_graph_*.graphml"))
     from controlbasis_plugins.haptic.models import ModelSet

@@ -84,3 +84,27 @@ def learning_curves(path: Path, curves: Mapping[str, tuple[Sequence[int], Sequen
     ax.set_ylim(0, 1)
     ax.legend(fontsize=8)
     return save(figure, path)
+
+
+def policy_comparison(path: Path, fractions: Mapping[str, Mapping[str, float]], target: float | None = None) -> Path:
+    """Grouped bars: fraction of scores above 0.7 per policy (outer keys) and group (inner
+    keys, e.g. ``all`` and the object families)."""
+    policies = list(fractions)
+    groups = list(dict.fromkeys(g for values in fractions.values() for g in values))
+    figure, axes = new_figure(max(6.0, 1.4 * len(groups) * len(policies) / 3.0), 3.8)
+    ax = axes[0][0]
+    width = 0.8 / max(1, len(policies))
+    x = np.arange(len(groups))
+    for k, policy in enumerate(policies):
+        values = [fractions[policy].get(g, np.nan) for g in groups]
+        bars = ax.bar(x + (k - (len(policies) - 1) / 2) * width, values, width, label=policy)
+        for bar, value in zip(bars, values):
+            if np.isfinite(value):
+                ax.text(bar.get_x() + bar.get_width() / 2, value + 0.01, f"{value:.0%}", ha="center", fontsize=6)
+    if target is not None:
+        ax.axhline(target, color="tab:red", ls="--", lw=1)
+    ax.set_xticks(x, [g.replace("_", " ") for g in groups])
+    ax.set_ylabel("fraction of scores above 0.7")
+    ax.set_ylim(0, 1.08)
+    ax.legend(fontsize=7, ncol=len(policies), loc="upper center", bbox_to_anchor=(0.5, -0.1), frameon=False)
+    return save(figure, path)

@@ -31,7 +31,7 @@ from controlbasis.parallel import map_tasks
 from ..haptic.context_graph import ContextGraph, draw_phase_portrait
 from ..haptic.models import ModelSet, build_models
 from .common import ControlModel, WorldModel, _Strict, score_of, stats
-from .figures import learning_curves, score_histograms
+from .figures import learning_curves, policy_comparison, score_histograms
 from .policy import HapticPolicyRunner, stop_states_of
 from .progress import progress_bar
 from .trials import WorldConfig, begin_trial, run_to_convergence, setups, trial_rng, true_mu0
@@ -331,6 +331,15 @@ def summarise(context, basis, families, models: ModelSet, training: dict, result
         score_histograms(figures / f"histogram_{f}.png",
                          {f"{f}: native": [native[i]["score"] for i in rows],
                           f"{f}: learned": [learned[i]["score"] for i in rows]})
+    compared = {"native": "native", "best single": "best_single", "learned": "learned",
+                "fixed order, haptic state": "fixed_order_haptic", "fixed order, sensed score": "fixed_order"}
+    def above(block):
+        return float("nan") if block["frac_above_0_7"] is None else block["frac_above_0_7"]
+
+    policy_comparison(figures / "policies_per_family.png", {
+        label: {"all": above(evaluation[key]), **{f: above(per_object[f][key]) for f in families}}
+        for label, key in compared.items() if key in evaluation
+    }, target=0.93)
     _context_graphs(context.out, models, training["transitions"])
     stop_run = context.out / "haptic_stop.json"
     total_probes = read_json(context.out / "models_run.json")["probes"] + training["probes"] + sum(
