@@ -202,7 +202,7 @@ def haptic_stop_phase(context: RunContext, world_config, families) -> frozenset[
              for s in setups(context.seed, "train", n, families)]
     with progress_bar(len(tasks), "haptic stop rule", context.progress) as bar:
         runs = map_tasks(haptic_stop_trial, tasks, context.executor, on_result=lambda i, r: bar.update())
-    stop = stop_states_of([tuple(v) for run in runs for v in run["visited"]])
+    stop = stop_states_of([v for run in runs for v in run["visited"]])
     write_json(path, {"trials": n, "order": list(params.fixed_order), "stop_states": sorted(stop),
                       "probes": sum(run["probes"] for run in runs)})
     return stop
@@ -331,14 +331,9 @@ def summarise(context, basis, families, models: ModelSet, training: dict, result
         score_histograms(figures / f"histogram_{f}.png",
                          {f"{f}: native": [native[i]["score"] for i in rows],
                           f"{f}: learned": [learned[i]["score"] for i in rows]})
-    compared = {"native": "native", "best single": "best_single", "learned": "learned",
-                "fixed order, haptic state": "fixed_order_haptic", "fixed order, sensed score": "fixed_order"}
-    def above(block):
-        return float("nan") if block["frac_above_0_7"] is None else block["frac_above_0_7"]
-
     policy_comparison(figures / "policies_per_family.png", {
-        label: {"all": above(evaluation[key]), **{f: above(per_object[f][key]) for f in families}}
-        for label, key in compared.items() if key in evaluation
+        label: {"all": _above(evaluation[key]), **{f: _above(per_object[f][key]) for f in families}}
+        for label, key in COMPARED_POLICIES.items() if key in evaluation
     }, target=0.93)
     _context_graphs(context.out, models, training["transitions"])
     stop_run = context.out / "haptic_stop.json"
@@ -359,6 +354,16 @@ def summarise(context, basis, families, models: ModelSet, training: dict, result
         "timing": {**{k: round(v, 3) for k, v in timing.items()}, "probes": int(total_probes)},
         "figures": sorted(p.name for p in figures.glob("*.png")),
     }
+
+
+#: Figure labels of the policies in ``figures/policies_per_family.png`` -> their summary keys.
+COMPARED_POLICIES = {"native": "native", "best single": "best_single", "learned": "learned",
+                     "fixed order, haptic state": "fixed_order_haptic", "fixed order, sensed score": "fixed_order"}
+
+
+def _above(block: dict) -> float:
+    """A stats block's fraction above 0.7, NaN for no trials."""
+    return float("nan") if block["frac_above_0_7"] is None else block["frac_above_0_7"]
 
 
 def _context_graphs(out: Path, models: ModelSet, transitions: dict) -> None:

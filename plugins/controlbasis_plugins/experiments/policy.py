@@ -143,6 +143,14 @@ class HapticPolicyRunner:
     def score(self, controller: str) -> float:
         return score_of(true_mu0(self.world, self.labels[controller], self.beta))
 
+    def _final_pattern(self, controller: str, observations) -> frozenset[int]:
+        """The membership pattern after *observations*, as :meth:`episode` tracks it."""
+        estimator, pattern = self.estimators[controller], frozenset()
+        estimator.reset()
+        for o in observations:
+            pattern = estimator.update(o) or pattern
+        return pattern
+
     def fixed_order(self, setup: TrialSetup, order: list[str], pass_score: float,
                     stop_states: Container | None = None, visited: list | None = None) -> Episode:
         """Try *order*'s controllers in turn, each to convergence; stop once the *sensed*
@@ -156,13 +164,13 @@ class HapticPolicyRunner:
         session.reset_trial()
         begin_trial(world, setup)
         start, used = world.probes, []
+        haptic = stop_states is not None or visited is not None
         for name in order:
             if world.probes - start >= self.timeout:
                 break
             session.activate(name)
             used.append(name)
-            estimator, pattern = self.estimators[name], frozenset()
-            estimator.reset()
+            observations = []
             placed = switch_fingers(world, self.labels[name])
             if not placed:
                 session.failed(name)
@@ -172,21 +180,20 @@ class HapticPolicyRunner:
                 controller.begin()
                 status = Status.RUNNING
                 while status is Status.RUNNING and world.probes - start < self.timeout:
-                    seen = len(controller.observations)
                     status = controller.step(world).status
-                    if len(controller.observations) > seen:
-                        pattern = estimator.update(controller.observations[-1]) or pattern
+                observations = controller.observations
                 if status is Status.CONVERGED:
                     session.converged(name)
                 elif status is Status.FAILED:
                     session.failed(name)
-            state = canonical_key((name, tuple(sorted(pattern)), status.value))
-            if visited is not None:
-                visited.append((state, self.score(name) > pass_score))
-            if stop_states is None:
+            if not haptic:
                 if placed and score_of(sensed_mu0(world, self.labels[name], self.beta)) > pass_score:
                     break
-            elif state in stop_states:
+                continue
+            state = canonical_key((name, tuple(sorted(self._final_pattern(name, observations))), status.value))
+            if visited is not None:
+                visited.append((state, self.score(name) > pass_score))
+            if stop_states is not None and state in stop_states:
                 break
         return Episode(self.score(used[-1]), world.probes - start, len(used), used)
 
