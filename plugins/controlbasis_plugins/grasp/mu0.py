@@ -601,7 +601,7 @@ def _bounds(rows_a: np.ndarray, rows_b: np.ndarray | None = None) -> tuple[np.nd
     c0 = wa * a0 + wb * b0
     c2 = wa * a2 + wb * b2
     opposite = a1 * b1 < 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # |bound| > 1e308 is +-inf
         bound = -c0 / c2
     flat = bound.shape[:-2] + (-1,)
     low = np.where(opposite & (c2 > 0.0), bound, -np.inf).reshape(flat).max(axis=-1)
