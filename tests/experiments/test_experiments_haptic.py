@@ -22,7 +22,16 @@ def test_reduced_experiment_learns_to_beat_the_native_controllers(reduce, tmp_pa
     assert evaluation["fixed_order_haptic"]["frac_above_0_7"] > evaluation["native"]["frac_above_0_7"]
     stop = json.loads((tmp_path / "run" / "haptic_stop.json").read_text())
     assert stop["trials"] == 100 and stop["stop_states"] and stop["probes"] > 0
-    assert evaluation["best_single"]["controller"] in evaluation["per_controller"]
+    # The best single controller is chosen on the model epochs, not on the evaluation setups.
+    epochs = json.loads((tmp_path / "run" / "models_run.json").read_text())["scores"]
+    assert {len(scores) for by_family in epochs.values() for scores in by_family.values()} == {8}
+    epoch_mean = {c: sum(sum(v) for v in by.values()) / 24 for c, by in epochs.items()}
+    assert evaluation["best_single"]["controller"] == max(epoch_mean, key=epoch_mean.get)
+    assert evaluation["best_single"] == {"controller": evaluation["best_single"]["controller"], "chosen_on": "model epochs",
+                                         **evaluation["per_controller"][evaluation["best_single"]["controller"]]}
+    per_controller = evaluation["per_controller"]
+    hindsight = evaluation["best_single_hindsight"]["controller"]
+    assert per_controller[hindsight]["mean_score"] == max(t["mean_score"] for t in per_controller.values())
     assert evaluation["learned"]["mean_score"] > evaluation["native"]["mean_score"]
     assert evaluation["learned"]["frac_above_0_7"] > evaluation["native"]["frac_above_0_7"]
     figures = set(summary["figures"])

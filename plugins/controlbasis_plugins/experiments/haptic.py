@@ -82,35 +82,40 @@ def _runner(schedule, world_config: WorldConfig, models: ModelSet, params: Hapti
 
 
 def model_epoch(task: tuple) -> dict:
-    """One model-building epoch: its observations and the probes it took (a map_tasks task)."""
-    world_config, setup, labels, control, timeout = task
+    """One model-building epoch: its observations, the probes it took and the score of the
+    grasp it ended in (a map_tasks task)."""
+    world_config, setup, labels, control, timeout, beta = task
     world = world_config.world()
     begin_trial(world, setup)
     run = run_to_convergence(world, labels, control, timeout)
-    return {"observations": run.observations, "probes": run.probes}
+    return {"observations": run.observations, "probes": run.probes,
+            "score": score_of(true_mu0(world, labels, beta))}
 
 
 def build_phase(context: RunContext, basis, families, world_config, params) -> ModelSet:
-    path = context.out / "models.json"
-    if context.resume and path.exists() and (context.out / "models_run.json").exists():
+    path, run_path = context.out / "models.json", context.out / "models_run.json"
+    if context.resume and path.exists() and run_path.exists() and "scores" in read_json(run_path):
         return ModelSet.load(path)
     schedule = context.schedule
     tasks, keys = [], []
     for c in basis:
         for family in families:
             for s in setups(context.seed, f"models/{c.name}/{family}", schedule.trials.model_epochs, families, family):
-                tasks.append((world_config, s, c.labels, params.control.params(), schedule.trials.timeout_probes))
+                tasks.append((world_config, s, c.labels, params.control.params(), schedule.trials.timeout_probes,
+                              params.beta))
                 keys.append((c.name, family))
     with progress_bar(len(tasks), "model epochs", context.progress) as bar:
         runs = map_tasks(model_epoch, tasks, context.executor, on_result=lambda i, r: bar.update())
     datasets: dict[str, list[np.ndarray]] = {c.name: [] for c in basis}
     tags: dict[str, list[str]] = {c.name: [] for c in basis}
+    scores: dict[str, dict[str, list[float]]] = {c.name: {f: [] for f in families} for c in basis}
     for (controller, family), epoch in zip(keys, runs):
         datasets[controller].append(np.asarray(epoch["observations"], float).reshape(-1, 2))
         tags[controller].append(family)
+        scores[controller][family].append(epoch["score"])
     models = build_models(datasets, params.delta, tags=tags)
     models.save(path)
-    write_json(context.out / "models_run.json", {"probes": sum(epoch["probes"] for epoch in runs)})
+    write_json(run_path, {"probes": sum(epoch["probes"] for epoch in runs), "scores": scores})
     return models
 
 
@@ -289,17 +294,33 @@ def summarise(context, basis, families, models: ModelSet, training: dict, result
         return stats([x["score"] for x in picked], [x["probes"] for x in picked])
 
     alone = {n: [r["alone"][n] for r in results] for n in names}
-    best = max(names, key=lambda n: (table(alone[n])["mean_score"] or 0.0, -names.index(n)))
-    per_family_best = {f: max(names, key=lambda n: (table(alone[n], f)["mean_score"] or 0.0, -names.index(n)))
-                       for f in families}
-    best_per_family_rows = [r["alone"][per_family_best[r["family"]]] for r in results]
+
+    def best_of(mean_score) -> str:  # the highest mean score; ties go to the earlier controller
+        return max(names, key=lambda n: (mean_score(n), -names.index(n)))
+
+    # The best single controller is chosen on the model-building epochs, the robot's experience
+    # of each controller before learning, and evaluated on the fresh setups; choosing it on the
+    # evaluation setups themselves (the hindsight rows) picks the luckiest of close controllers.
+    epochs = read_json(context.out / "models_run.json")["scores"]
+    best = best_of(lambda n: float(np.mean([s for f in families for s in epochs[n][f]])))
+    per_family_best = {f: best_of(lambda n: float(np.mean(epochs[n][f]))) for f in families}
+    hindsight = best_of(lambda n: table(alone[n])["mean_score"] or 0.0)
+    per_family_hindsight = {f: best_of(lambda n: table(alone[n], f)["mean_score"] or 0.0) for f in families}
+
+    def per_family_rows(chosen):
+        return [r["alone"][chosen[r["family"]]] for r in results]
+
     learned = [r["learned"] for r in results]
     fixed = [r["fixed_order"] for r in results]
     evaluation = {
         "native": table(native),
         "learned": table(learned),
-        "best_single": {"controller": best, **table(alone[best])},
-        "best_single_per_family": {"controllers": per_family_best, **table(best_per_family_rows)},
+        "best_single": {"controller": best, "chosen_on": "model epochs", **table(alone[best])},
+        "best_single_per_family": {"controllers": per_family_best, "chosen_on": "model epochs",
+                                   **table(per_family_rows(per_family_best))},
+        "best_single_hindsight": {"controller": hindsight, "chosen_on": "evaluation", **table(alone[hindsight])},
+        "best_single_per_family_hindsight": {"controllers": per_family_hindsight, "chosen_on": "evaluation",
+                                             **table(per_family_rows(per_family_hindsight))},
         "fixed_order": {"order": list(params.fixed_order), **table(fixed)},
         "per_controller": {n: table(alone[n]) for n in names},
     }

@@ -141,6 +141,10 @@ def results_table(results: dict[str, dict]) -> list[str]:
                     f"{_num(ev['native']['std_score'])} vs {_num(ev['learned']['std_score'])} |")
         rows.append(f"| best single controller ({ev['best_single']['controller']}): above 0.7 | — | "
                     f"{_pct(ev['best_single']['frac_above_0_7'])} |")
+        if "best_single_hindsight" in ev:
+            rows.append(f"| best single controller chosen on the evaluation setups "
+                        f"({ev['best_single_hindsight']['controller']}): above 0.7 | — | "
+                        f"{_pct(ev['best_single_hindsight']['frac_above_0_7'])} |")
         rows.append(f"| fixed-order policy: above 0.7 | — | {_pct(ev['fixed_order']['frac_above_0_7'])} |")
         if "fixed_order_haptic" in ev:
             rows.append("| fixed-order policy told only the haptic state: above 0.7 | — | "
