@@ -176,3 +176,26 @@ def test_same_seed_same_learner():
         a.learn(case)
         b.learn(case)
     assert json.dumps(a.to_json()) == json.dumps(b.to_json())
+
+
+def test_a_second_pass_over_the_same_cases_stores_each_case_once():
+    train = cases(4, seed=18)
+    learner = VisualContextLearner(np.random.default_rng(19))
+    for _ in range(3):
+        for case in train:
+            learner.learn(case)
+    assert len(learner.cases) == len(train) and learner.n_learned == 3 * len(train)
+    # Every feature holds one measurement per distinct case, so a mode's support counts objects.
+    for models in learner.sets.values():
+        for model in models.values():
+            assert len(model.presence) == len(model.orientation) == len(train)
+    # An equal case built anew (as after a checkpoint) is recognised by content, a turned one is not.
+    copy = Case(train[0].image.copy(), train[0].hand_orientation, train[0].grasp_type, train[0].mu0,
+                train[0].symmetry_order)
+    learner.learn(copy)
+    assert len(learner.cases) == len(train)
+    back = VisualContextLearner.from_json(json.loads(json.dumps(learner.to_json())), np.random.default_rng(0))
+    back.learn(copy)
+    assert len(back.cases) == len(train)
+    back.learn(Case(copy.image, copy.hand_orientation + 1.0, copy.grasp_type, copy.mu0, copy.symmetry_order))
+    assert len(back.cases) == len(train) + 1

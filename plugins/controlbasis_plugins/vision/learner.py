@@ -14,6 +14,7 @@ modulo the object's symmetry ``2 pi / order``.
 from __future__ import annotations
 
 import base64
+import hashlib
 import math
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
@@ -177,6 +178,7 @@ class VisualContextLearner:
         self.n_learned = 0
         self._next_id = 0
         self._cache: OrderedDict[int, ImageResponses] = OrderedDict()
+        self._index: dict[str, int] = {}  # _case_key -> index in self.cases
 
     # -- queries -------------------------------------------------------------------------
 
@@ -213,20 +215,31 @@ class VisualContextLearner:
         the image and a random expansion of an existing feature present in it. Every
         ``prune_every`` cases, features not used for a recommendation since the last
         discard are discarded. Cylinders (``symmetry_order=None``) teach nothing.
+
+        A case equal to one already stored (same image, label and symmetry: another pass
+        over the same experiences) is recommended for and learned from again, but not stored
+        twice: a copy would count as independent support for its own offset, and
+        ``min_support`` copies of one object would make a mode of their own.
         """
         self.n_learned += 1
         if case.symmetry_order is None:
             return LearnOutcome(None, None, False, None, (), ())
-        responses = self.measure(case.image)
-        index = len(self.cases)
-        self.cases.append(case)
-        self._remember(index, responses)
-        for g in GRASP_TYPES:
-            models = list(self.sets[g].values())
-            presence, theta = evaluate_all([m.feature for m in models], responses)
-            for m, p, t in zip(models, presence, theta):
-                m.presence.append(float(p))
-                m.orientation.append(float(t))
+        key = _case_key(case)
+        index = self._index.get(key)
+        if index is None:
+            responses = self.measure(case.image)
+            index = len(self.cases)
+            self.cases.append(case)
+            self._index[key] = index
+            self._remember(index, responses)
+            for g in GRASP_TYPES:
+                models = list(self.sets[g].values())
+                presence, theta = evaluate_all([m.feature for m in models], responses)
+                for m, p, t in zip(models, presence, theta):
+                    m.presence.append(float(p))
+                    m.orientation.append(float(t))
+        else:
+            responses = self._responses(index)
 
         g = case.grasp_type
         first = self._recommend(g, *self._column(g, index))
@@ -240,7 +253,7 @@ class VisualContextLearner:
             second_error = self._error_deg(second, case)
             self._mark_used(g, second)
             if second_error is None or second_error > self.params.error_threshold_deg:
-                new = self._generate(g, responses)
+                new = self._generate(g, responses, index)
         pruned = self._prune() if self.n_learned % self.params.prune_every == 0 else ()
         return LearnOutcome(first, first_error, re_estimated, second_error, new, pruned)
 
@@ -329,11 +342,11 @@ class VisualContextLearner:
         model.ksd, model.threshold = ks_distance(presence[rows][correct], presence[rows][~correct])
         model.n_correct = int(correct.sum())
 
-    def _generate(self, g: str, responses: ImageResponses) -> tuple[str, ...]:
+    def _generate(self, g: str, responses: ImageResponses, index: int) -> tuple[str, ...]:
+        """Two new features from case *index* (whose *responses* these are)."""
         p = self.params
         models = self.sets[g]
         new = [random_primitive(responses, self.rng)]
-        index = len(self.cases) - 1
         parents = [m for m in models.values() if m.presence[index] > 0 and m.feature.order < p.max_order]
         if parents:
             weights = np.array([m.presence[index] for m in parents])
@@ -418,6 +431,7 @@ class VisualContextLearner:
             learner.n_learned = int(data["n_learned"])
             learner._next_id = int(data["next_id"])
             learner.cases = [_case_from_json(c) for c in data["cases"]]
+            learner._index = {_case_key(c): j for j, c in enumerate(learner.cases)}
             if set(data["sets"]) != set(GRASP_TYPES):
                 raise ModelError(f"checkpoint sets must be {GRASP_TYPES}, got {sorted(data['sets'])}")
             for g, models in data["sets"].items():
@@ -425,6 +439,14 @@ class VisualContextLearner:
         except (KeyError, TypeError, ValueError, VisionError) as exc:
             raise ModelError(f"malformed learner checkpoint: {type(exc).__name__}: {exc}") from None
         return learner
+
+
+def _case_key(case: Case) -> str:
+    """Identifies a case by content (image bytes, label, mu0, symmetry)."""
+    digest = hashlib.sha1(np.ascontiguousarray(case.image, dtype="<f4").tobytes())
+    digest.update(repr((case.hand_orientation, case.grasp_type, sorted(case.mu0.items()),
+                        case.symmetry_order)).encode())
+    return digest.hexdigest()
 
 
 def _mu0_key(value: float) -> float:
