@@ -161,3 +161,45 @@ def test_bad_fit_arguments():
     with pytest.raises(ModelError, match="finite"):
         select_mixture([0.0, np.nan], 2, rng)
     assert select_mixture([0.4], 3, rng).n_components == 1
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_symmetric_observations_are_one_component_modulo_their_period(seed):
+    # Offsets of order-2 objects (rectangles) are known modulo pi: drawn around 0.5 and
+    # reported as 0.5 or 0.5 + pi at random; order-1 objects (triangles) around -1.5.
+    rng = np.random.default_rng(seed)
+    axial = rng.vonmises(0.5, 30.0, 40) + np.pi * rng.integers(0, 2, 40)
+    plain = rng.vonmises(-1.5, 30.0, 20)
+    theta = wrap_angle(np.concatenate([axial, plain]))
+    orders = np.array([2] * 40 + [1] * 20)
+    full_circle = select_mixture(theta, 4, rng)
+    assert full_circle.n_components == 3  # 0.5, 0.5 + pi and -1.5
+    mixture = select_mixture(theta, 4, rng, orders=orders)
+    assert mixture.n_components == 2
+    axial_mode = int(np.argmax(mixture.weights))
+    assert mixture.weights[axial_mode] == pytest.approx(40 / 60, abs=0.02)
+    # The axial mode is 0.5 or its equivalent 0.5 - pi; its kappa is the draws' (not halved by a split).
+    assert min(circular_distance(mixture.means[axial_mode], 0.5), circular_distance(mixture.means[axial_mode], 0.5 - np.pi)) < 0.1
+    assert 15.0 < mixture.kappas[axial_mode] < 60.0
+    assert circular_distance(mixture.means[1 - axial_mode], -1.5) < 0.1
+    assignments = mixture.hard_assignments(theta, orders)
+    assert (assignments[:40] == axial_mode).all() and (assignments[40:] != axial_mode).all()
+    # The set likelihood: each member equally likely a priori.
+    expected = sum(
+        np.log(np.mean([np.exp(mixture.log_density(np.array([t + 2 * np.pi * r / n]))[0]) for r in range(n)]))
+        for t, n in zip(theta, orders)
+    )
+    assert mixture.log_likelihood(theta, orders) == pytest.approx(expected, rel=1e-10)
+
+
+def test_orders_of_one_are_the_plain_fit():
+    rng = np.random.default_rng(3)
+    theta = wrap_angle(np.concatenate([rng.vonmises(0.0, 8.0, 30), rng.vonmises(2.5, 8.0, 30)]))
+    plain = fit_vonmises_mixture(theta, 2, np.random.default_rng(4))
+    ones = fit_vonmises_mixture(theta, 2, np.random.default_rng(4), orders=np.ones(60, dtype=int))
+    np.testing.assert_allclose(ones.means, plain.means, atol=1e-9)
+    np.testing.assert_allclose(ones.kappas, plain.kappas, rtol=1e-9)
+    assert icl(theta, plain, np.ones(60, dtype=int)) == pytest.approx(icl(theta, plain), rel=1e-12)
+    for bad in (np.ones(59, dtype=int), np.zeros(60, dtype=int), [1.5] * 60, [None] * 60):
+        with pytest.raises(ModelError, match="orders"):
+            fit_vonmises_mixture(theta, 2, rng, orders=bad)

@@ -76,6 +76,7 @@ class LearnerModel(_Strict):
     max_order: int = Field(default=3, ge=1)
     prune_every: int = Field(default=25, ge=1)
     max_features: int = Field(default=60, ge=1)
+    symmetric_offsets: bool = Field(default=True, description="fit offsets modulo each object's symmetry")
 
     def params(self):
         from ..vision.learner import LearnerParams

@@ -120,6 +120,9 @@ class LearnerParams:
     prune_every: int = 25  # learned cases between discards of unused features
     max_features: int = 60  # per grasp type
     cache_images: int = 64  # filtered images kept in memory for measuring new features
+    # Fit offsets as known modulo each case's symmetry (vonmises module docstring); False:
+    # on the full circle, where a rectangle's offsets a and a + pi are two modes.
+    symmetric_offsets: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "sigmas", tuple(float(s) for s in self.sigmas))
@@ -335,8 +338,10 @@ class VisualContextLearner:
         symmetry = np.array([self.cases[j].symmetry_order for j in rows])
         offsets = wrap_angle(hand - theta_f)
         p = self.params
-        model.mixture = select_mixture(offsets, p.k_max, self.rng, restarts=p.restarts, max_iter=p.em_max_iter)
-        model.offset = float(model.mixture.means[prediction_mode(model.mixture, offsets, p.min_support)])
+        orders = symmetry if p.symmetric_offsets else None
+        model.mixture = select_mixture(offsets, p.k_max, self.rng, orders=orders, restarts=p.restarts,
+                                       max_iter=p.em_max_iter)
+        model.offset = float(model.mixture.means[prediction_mode(model.mixture, offsets, p.min_support, orders)])
         errors = np.degrees(angular_error(theta_f + model.offset, hand, symmetry))
         correct = errors <= p.error_threshold_deg
         model.ksd, model.threshold = ks_distance(presence[rows][correct], presence[rows][~correct])

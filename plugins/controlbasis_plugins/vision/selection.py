@@ -57,15 +57,16 @@ def ks_distance(
     return float(max(diff[best], 0.0)), float(at[best])
 
 
-def prediction_mode(mixture: VonMisesMixture, offsets: np.ndarray, min_support: int = 3) -> int:
+def prediction_mode(mixture: VonMisesMixture, offsets: np.ndarray, min_support: int = 3,
+                    orders: np.ndarray | None = None) -> int:
     """Index of the mixture component to predict with.
 
     The component of largest kappa among those supported by at least *min_support* of the
-    *offsets* (hard assignment ``argmax_k tau_ik``). When no component has that much
-    support (early on, with few cases), the best-supported component, ties broken by the
-    larger kappa.
+    *offsets* (hard assignment ``argmax_k tau_ik``; *orders*, the offsets' symmetry orders,
+    as in :mod:`.vonmises`). When no component has that much support (early on, with few
+    cases), the best-supported component, ties broken by the larger kappa.
     """
-    support = np.bincount(mixture.hard_assignments(offsets), minlength=mixture.n_components)
+    support = np.bincount(mixture.hard_assignments(offsets, orders), minlength=mixture.n_components)
     eligible = np.flatnonzero(support >= min_support)
     if eligible.size:
         return int(eligible[np.argmax(mixture.kappas[eligible])])

@@ -1,6 +1,14 @@
 """Mixtures of von Mises distributions on the circle, fitted by EM, K chosen by ICL.
 
 MATH.md section 6. Angles are radians; means are returned in ``[-pi, pi)``.
+
+Symmetric observations. An angle measured on an object with rotational symmetry of order
+``n`` is known only modulo ``2 pi / n``: it is the set ``{theta + 2 pi r / n}``. The fitting
+functions take ``orders`` (one integer >= 1 per angle, default all 1) and then maximise
+the likelihood of those sets, each member equally likely a priori:
+``sum_i log (1/n_i) sum_r sum_k p_k f(theta_i + 2 pi r / n_i | mu_k, kappa_k)``. EM treats
+the member ``r`` as one more latent variable, so a rectangle's offsets at ``a`` and
+``a + pi`` feed one component instead of two.
 """
 
 from __future__ import annotations
@@ -113,18 +121,22 @@ class VonMisesMixture:
     def density(self, theta: np.ndarray | float) -> np.ndarray:
         return np.exp(self.log_density(theta))
 
-    def log_likelihood(self, theta: np.ndarray) -> float:
-        """``sum_i log sum_k p_k f(theta_i | mu_k, kappa_k)``."""
-        return float(np.sum(self.log_density(theta)))
+    def log_likelihood(self, theta: np.ndarray, orders: np.ndarray | None = None) -> float:
+        """``sum_i log sum_k p_k f(theta_i | mu_k, kappa_k)`` (with *orders*: of the sets of
+        symmetric equivalents, module docstring)."""
+        sym = _Symmetric(_validate_angles(theta), orders)
+        return float(np.sum(sym.logsumexp(sym.log_joint(self.weights, self.means, self.kappas))))
 
     def responsibilities(self, theta: np.ndarray) -> np.ndarray:
         """Posterior component probabilities ``tau_ik``, shape ``(n, K)``."""
         comp = self.component_log_densities(theta)
         return np.exp(comp - _logsumexp_rows(comp)[:, None])
 
-    def hard_assignments(self, theta: np.ndarray) -> np.ndarray:
-        """``z_i = argmax_k tau_ik``."""
-        return np.argmax(self.component_log_densities(theta), axis=1)
+    def hard_assignments(self, theta: np.ndarray, orders: np.ndarray | None = None) -> np.ndarray:
+        """``z_i = argmax_k tau_ik``; with *orders*, the component of each observation's most
+        likely ``(member, component)`` pair."""
+        sym = _Symmetric(_validate_angles(theta), orders)
+        return sym.argmax(sym.log_joint(self.weights, self.means, self.kappas))[1]
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -164,6 +176,54 @@ def _validate_angles(theta: object) -> np.ndarray:
     return arr
 
 
+class _Symmetric:
+    """Observations with their symmetric equivalents, one row (*point*) per member.
+
+    ``points`` (m,) the members ``theta_i + 2 pi r / n_i``, contiguous per observation;
+    ``group`` (m,) the observation of each point; ``starts`` (n,) its first point;
+    ``log_prior`` (m,) ``-log n_i``. With all orders 1 the points are the angles themselves.
+    """
+
+    def __init__(self, theta: np.ndarray, orders: object = None) -> None:
+        n = len(theta)
+        if orders is None:
+            order = np.ones(n, dtype=np.int64)
+        else:
+            raw = np.asarray(orders, dtype=object).reshape(-1)
+            if len(raw) != n or not all(
+                isinstance(o, (int, np.integer)) and not isinstance(o, bool) and o >= 1 for o in raw
+            ):
+                raise ModelError(f"orders must be one integer >= 1 per angle ({n}), got {orders!r:.200}")
+            order = raw.astype(np.int64)
+        self.group = np.repeat(np.arange(n), order)
+        self.starts = np.concatenate([[0], np.cumsum(order)[:-1]]).astype(np.int64)
+        member = np.arange(len(self.group)) - self.starts[self.group]
+        self.points = theta[self.group] + 2.0 * np.pi * member / order[self.group]
+        self.log_prior = -np.log(order[self.group].astype(np.float64))
+
+    def log_joint(self, weights: np.ndarray, means: np.ndarray, kappas: np.ndarray) -> np.ndarray:
+        """``log (1/n_i) p_k f(point_j | mu_k, kappa_k)``, shape ``(m, K)``."""
+        return _component_log_densities(self.points, weights, means, kappas) + self.log_prior[:, None]
+
+    def logsumexp(self, joint: np.ndarray) -> np.ndarray:
+        """Each observation's log density: the log-sum-exp over its rows and all columns."""
+        top = np.maximum.reduceat(np.max(joint, axis=1), self.starts)
+        top = np.where(np.isfinite(top), top, 0.0)
+        sums = np.add.reduceat(np.sum(np.exp(joint - top[self.group][:, None]), axis=1), self.starts)
+        return top + np.log(sums)
+
+    def argmax(self, joint: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per observation, the ``(point, column)`` of its largest entry (first on ties)."""
+        row_top, row_arg = np.max(joint, axis=1), np.argmax(joint, axis=1)
+        hit = np.flatnonzero(row_top >= np.maximum.reduceat(row_top, self.starts)[self.group])
+        rows = hit[np.unique(self.group[hit], return_index=True)[1]]
+        return rows, row_arg[rows]
+
+    def max(self, joint: np.ndarray) -> np.ndarray:
+        """Per observation, its largest entry."""
+        return np.maximum.reduceat(np.max(joint, axis=1), self.starts)
+
+
 def _m_step(
     theta_cs: tuple[np.ndarray, np.ndarray], tau: np.ndarray, kappa_max: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -183,33 +243,34 @@ def _component_log_densities(
 
 
 def _fit_once(
-    theta: np.ndarray, k: int, rng: np.random.Generator, max_iter: int, tol: float, kappa_max: float
+    sym: _Symmetric, k: int, rng: np.random.Generator, max_iter: int, tol: float, kappa_max: float
 ) -> tuple[VonMisesMixture, float]:
-    n = len(theta)
-    cs = (np.cos(theta), np.sin(theta))
-    # Initialise by a hard assignment to k random data points (a k-means step on the circle).
-    seeds = theta[rng.choice(n, size=k, replace=False)]
-    nearest = np.argmax(np.cos(theta[:, None] - seeds[None, :]), axis=1)
-    tau = np.zeros((n, k))
-    tau[np.arange(n), nearest] = 1.0
-    tau = 0.9 * tau + 0.1 / k  # soft, so that no component starts empty
+    m = len(sym.points)
+    cs = (np.cos(sym.points), np.sin(sym.points))
+    # Initialise by a hard assignment to k random observations (a k-means step on the
+    # circle): each observation's member nearest to a seed, to that seed.
+    seeds = sym.points[sym.starts[rng.choice(len(sym.starts), size=k, replace=False)]]
+    rows, nearest = sym.argmax(np.cos(sym.points[:, None] - seeds[None, :]))
+    tau = np.zeros((m, k))
+    tau[rows] = 0.1 / k  # soft, so that no component starts empty
+    tau[rows, nearest] += 0.9
     params = _m_step(cs, tau, kappa_max)
     previous = -np.inf
     for _ in range(max_iter):
-        comp = _component_log_densities(theta, *params)
-        log_dens = _logsumexp_rows(comp)
+        joint = sym.log_joint(*params)
+        log_dens = sym.logsumexp(joint)
         current = float(log_dens.sum())
         if current - previous <= tol * (1.0 + abs(current)):
             break
         previous = current
-        tau = np.exp(comp - log_dens[:, None])
+        tau = np.exp(joint - log_dens[sym.group][:, None])
         empty = tau.sum(axis=0) < 1e-8
-        if np.any(empty):  # re-seed a collapsed component at the worst-explained point
+        if np.any(empty):  # re-seed a collapsed component at the worst-explained observation
             tau[:, empty] = 0.0
-            tau[np.argmin(log_dens), empty] = 1.0
+            tau[sym.starts[np.argmin(log_dens)], empty] = 1.0
         params = _m_step(cs, tau, kappa_max)
     mixture = VonMisesMixture(*params)
-    return mixture, mixture.log_likelihood(theta)
+    return mixture, float(np.sum(sym.logsumexp(sym.log_joint(*params))))
 
 
 def fit_vonmises_mixture(
@@ -217,6 +278,7 @@ def fit_vonmises_mixture(
     n_components: int,
     rng: np.random.Generator,
     *,
+    orders: np.ndarray | None = None,
     restarts: int = 4,
     max_iter: int = 200,
     tol: float = 1e-7,
@@ -224,34 +286,37 @@ def fit_vonmises_mixture(
 ) -> VonMisesMixture:
     """Maximum-likelihood K-component mixture by EM, the best of *restarts* runs.
 
-    K = 1 is closed-form (mean direction, ``A1^-1`` of the mean resultant length).
+    *orders*: each angle's symmetry order (module docstring; default all 1). K = 1 without
+    symmetry is closed-form (mean direction, ``A1^-1`` of the mean resultant length).
     Requires ``1 <= K <= len(theta)``.
     """
     theta = _validate_angles(theta)
     if not (isinstance(n_components, int) and 1 <= n_components <= len(theta)):
         raise ModelError(f"need 1 <= K <= {len(theta)} points, got K={n_components!r}")
-    if n_components == 1:
+    sym = _Symmetric(theta, orders)
+    if n_components == 1 and len(sym.points) == len(theta):
         cs = (np.cos(theta), np.sin(theta))
         return VonMisesMixture(*_m_step(cs, np.ones((len(theta), 1)), kappa_max))
     best, best_ll = None, -np.inf
     for _ in range(max(1, restarts)):
-        mixture, ll = _fit_once(theta, n_components, rng, max_iter, tol, kappa_max)
+        mixture, ll = _fit_once(sym, n_components, rng, max_iter, tol, kappa_max)
         if ll > best_ll:
             best, best_ll = mixture, ll
     assert best is not None
     return best
 
 
-def icl(theta: np.ndarray, mixture: VonMisesMixture) -> float:
+def icl(theta: np.ndarray, mixture: VonMisesMixture, orders: np.ndarray | None = None) -> float:
     """Integrated Completed Likelihood, higher is better.
 
     ``ICL = sum_i log(p_{z_i} f(theta_i | z_i)) - (nu / 2) log n`` with
-    ``z_i = argmax_k tau_ik`` and ``nu = 3K - 1`` (Biernacki, Celeux, Govaert 2000).
+    ``z_i = argmax_k tau_ik`` and ``nu = 3K - 1`` (Biernacki, Celeux, Govaert 2000). With
+    *orders* the member is completed too: ``z_i`` is the most likely ``(member, component)``
+    pair and its term carries the member's prior ``1 / n_i``.
     """
-    theta = _validate_angles(theta)
-    comp = mixture.component_log_densities(theta)
-    complete = float(np.sum(np.max(comp, axis=1)))
-    return complete - 0.5 * mixture.n_parameters * math.log(len(theta))
+    sym = _Symmetric(_validate_angles(theta), orders)
+    complete = float(np.sum(sym.max(sym.log_joint(mixture.weights, mixture.means, mixture.kappas))))
+    return complete - 0.5 * mixture.n_parameters * math.log(len(sym.starts))
 
 
 def select_mixture(
@@ -259,20 +324,22 @@ def select_mixture(
     k_max: int,
     rng: np.random.Generator,
     *,
+    orders: np.ndarray | None = None,
     restarts: int = 4,
     max_iter: int = 200,
     kappa_max: float = KAPPA_MAX,
 ) -> VonMisesMixture:
-    """Fit K = 1..min(k_max, n) and return the mixture of highest ICL (ties: smaller K)."""
+    """Fit K = 1..min(k_max, n) and return the mixture of highest ICL (ties: smaller K);
+    *orders* as in :func:`fit_vonmises_mixture`."""
     theta = _validate_angles(theta)
     if not (isinstance(k_max, int) and k_max >= 1):
         raise ModelError(f"k_max must be an integer >= 1, got {k_max!r}")
     best, best_score = None, -np.inf
     for k in range(1, min(k_max, len(theta)) + 1):
         mixture = fit_vonmises_mixture(
-            theta, k, rng, restarts=restarts, max_iter=max_iter, kappa_max=kappa_max
+            theta, k, rng, orders=orders, restarts=restarts, max_iter=max_iter, kappa_max=kappa_max
         )
-        score = icl(theta, mixture)
+        score = icl(theta, mixture, orders)
         if score > best_score:
             best, best_score = mixture, score
     assert best is not None
