@@ -271,3 +271,18 @@ def test_unknown_family_in_parameters_is_a_schedule_error(tmp_path):
     path.write_text(path.read_text().replace('grasp_families = ["rectangular_prism"', 'grasp_families = ["rectangle_prism"'))
     with pytest.raises(ScheduleError, match="did you mean 'rectangular_prism'"):
         run(path, tmp_path / "out")
+
+
+@pytest.mark.slow
+def test_full_visual_experiment_primes_rectangle_grasps(tmp_path):
+    """The full run (seed 0): on rectangles, the paper's Fig. 16 findings; its figures go in
+    the closing note (triangles miss the probe findings: README)."""
+    from pathlib import Path
+
+    from experiment_runs import run
+
+    summary = run(Path(__file__).parents[2] / "schedules" / "visual_context.toml", tmp_path / "full")
+    assert summary["data"]["per_family"] == {"cylinder": 6, "rectangular_prism": 60, "triangular_prism": 60}
+    assert summary["targets"]["rectangular_prism"] == {
+        "score_at_least_best_native": True, "median_probes_halved": True, "long_trials_nearly_gone": True}
+    assert summary["targets"]["triangular_prism"]["score_at_least_best_native"]

@@ -182,6 +182,9 @@ def test_symmetric_observations_are_one_component_modulo_their_period(seed):
     assert min(circular_distance(mixture.means[axial_mode], 0.5), circular_distance(mixture.means[axial_mode], 0.5 - np.pi)) < 0.1
     assert 15.0 < mixture.kappas[axial_mode] < 60.0
     assert circular_distance(mixture.means[1 - axial_mode], -1.5) < 0.1
+    drawn = mixture.likeliest_members(theta, orders)
+    assert (circular_distance(drawn[:40], mixture.means[axial_mode]) < np.pi / 2).all()  # the nearer equivalent
+    np.testing.assert_allclose(drawn[40:], theta[40:])
     assignments = mixture.hard_assignments(theta, orders)
     assert (assignments[:40] == axial_mode).all() and (assignments[40:] != axial_mode).all()
     # The set likelihood: each member equally likely a priori.

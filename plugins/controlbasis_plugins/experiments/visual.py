@@ -405,6 +405,9 @@ def fig13_mixtures(path: Path, learner, per_type: int) -> Path:
         theta_f = np.array([model.orientation[j] for j in rows])
         hand = np.array([learner.cases[j].hand_orientation for j in rows])
         offsets = wrap_angle(hand - theta_f)
+        if learner.params.symmetric_offsets:  # each offset drawn at its equivalent the mixture explains
+            orders = np.array([learner.cases[j].symmetry_order for j in rows])
+            offsets = model.mixture.likeliest_members(offsets, orders)
         top, bottom = axes[0][col], axes[1][col]
         top.scatter(np.degrees(theta_f), np.degrees(wrap_angle(hand)), s=10, color="0.2")
         top.set_xlim(-180, 180), top.set_ylim(-180, 180)

@@ -138,6 +138,13 @@ class VonMisesMixture:
         sym = _Symmetric(_validate_angles(theta), orders)
         return sym.argmax(sym.log_joint(self.weights, self.means, self.kappas))[1]
 
+    def likeliest_members(self, theta: np.ndarray, orders: np.ndarray | None = None) -> np.ndarray:
+        """Each observation's member of its most likely ``(member, component)`` pair, in
+        ``[-pi, pi)`` (the angles themselves without *orders*): where to draw it."""
+        sym = _Symmetric(_validate_angles(theta), orders)
+        rows, _ = sym.argmax(sym.log_joint(self.weights, self.means, self.kappas))
+        return wrap_angle(sym.points[rows])
+
     def to_json(self) -> dict[str, Any]:
         return {
             "weights": self.weights.tolist(),
