@@ -199,3 +199,37 @@ def test_a_second_pass_over_the_same_cases_stores_each_case_once():
     assert len(back.cases) == len(train)
     back.learn(Case(copy.image, copy.hand_orientation + 1.0, copy.grasp_type, copy.mu0, copy.symmetry_order))
     assert len(back.cases) == len(train) + 1
+
+
+def test_mixtures_are_refit_on_the_cases_their_feature_is_consulted_in(monkeypatch):
+    from controlbasis_plugins.vision import learner as learner_module
+
+    rng = np.random.default_rng(20)
+    image = render_shape("triangle", 0.0, rng)
+    learner = VisualContextLearner(np.random.default_rng(21))
+    # Consulted-to-be: strong responses, offsets near 1.0; the rest respond weakly, anywhere.
+    strong = rng.random(30) < 0.4
+    presence = np.where(strong, rng.uniform(0.8, 1.0, 30), rng.uniform(0.1, 0.4, 30))
+    offsets = np.where(strong, 1.0 + rng.normal(0, 0.05, 30), rng.uniform(-np.pi, np.pi, 30))
+    learner.cases = [Case(image, float(o), "three", {"three": 0.1}, 1) for o in offsets]
+    model = learner_module._Model(learner_module.random_primitive(learner.measure(image), rng),
+                                  presence=presence.tolist(), orientation=[0.0] * 30)
+    calls = []
+    real = learner_module.select_mixture
+
+    def recording(theta, *args, **kwargs):
+        calls.append(np.asarray(theta).copy())
+        return real(theta, *args, **kwargs)
+
+    monkeypatch.setattr(learner_module, "select_mixture", recording)
+    learner._fit("three", model)
+    assert len(calls) == 2 and len(calls[0]) == 30
+    refit = np.array([np.any(np.abs(calls[1] - o) < 1e-9) for o in offsets])
+    assert 3 <= refit.sum() < 30
+    assert presence[refit].min() > presence[~refit].max()  # a superlevel set of the responses
+    assert abs(model.offset - 1.0) < 0.1 and model.n_correct >= strong.sum() - 1
+    calls.clear()
+    plain = VisualContextLearner(np.random.default_rng(21), LearnerParams(fit_on_consulted=False))
+    plain.cases = learner.cases
+    plain._fit("three", learner_module._Model(model.feature, presence=presence.tolist(), orientation=[0.0] * 30))
+    assert len(calls) == 1

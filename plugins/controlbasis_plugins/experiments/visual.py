@@ -77,6 +77,7 @@ class LearnerModel(_Strict):
     prune_every: int = Field(default=25, ge=1)
     max_features: int = Field(default=60, ge=1)
     symmetric_offsets: bool = Field(default=True, description="fit offsets modulo each object's symmetry")
+    fit_on_consulted: bool = Field(default=True, description="refit each mixture on the cases its feature is consulted in")
 
     def params(self):
         from ..vision.learner import LearnerParams

@@ -4,8 +4,11 @@ Independent of the simulator: a :class:`Case` is an image plus the hand orientat
 grasp type of the best grasp found haptically, the mu0 each grasp type achieved, and the
 object's rotational symmetry. Two feature sets are learned, one per grasp type. For each
 feature ``f`` the offsets ``theta_h - theta_f`` over the cases of its grasp type are
-modelled by a von Mises mixture (K by ICL); the mode rule of :func:`~.selection.prediction_mode`
-gives the offset it predicts with; its correct/wrong record gives ``KSD_f`` and ``t_f``.
+modelled by a von Mises mixture (K by ICL; each offset known modulo its case's symmetry,
+:mod:`.vonmises`); the mode rule of :func:`~.selection.prediction_mode` gives the offset it
+predicts with; its correct/wrong record gives ``KSD_f`` and ``t_f``. The mixture is then
+refit on the cases where ``s_f >= t_f``, the ones the feature is consulted in, and the
+mode, record, ``KSD_f`` and ``t_f`` follow from the refit (``fit_on_consulted``).
 
 Orientations are radians in image coordinates (see :mod:`.filters`); errors are taken
 modulo the object's symmetry ``2 pi / order``.
@@ -105,7 +108,8 @@ class LearnOutcome:
 
 @dataclass(frozen=True)
 class LearnerParams:
-    """Knobs of the learner; the defaults reproduce the paper's procedure."""
+    """Knobs of the learner; the defaults are the paper's procedure with two additions
+    (``symmetric_offsets``, ``fit_on_consulted``), which switch off to give it unchanged."""
 
     sigmas: tuple[float, ...] = (1.0, 2.0, 4.0, 8.0)  # sigma 8 sees whole corners of a 60-px object
     n_salient: int = 256
@@ -123,6 +127,9 @@ class LearnerParams:
     # Fit offsets as known modulo each case's symmetry (vonmises module docstring); False:
     # on the full circle, where a rectangle's offsets a and a + pi are two modes.
     symmetric_offsets: bool = True
+    # Refit each mixture on the cases where its feature is consulted (presence >= t_f), the
+    # cases it predicts for; False: on every case where the feature responds at all.
+    fit_on_consulted: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "sigmas", tuple(float(s) for s in self.sigmas))
@@ -346,6 +353,16 @@ class VisualContextLearner:
         correct = errors <= p.error_threshold_deg
         model.ksd, model.threshold = ks_distance(presence[rows][correct], presence[rows][~correct])
         model.n_correct = int(correct.sum())
+        consulted = presence[rows] >= model.threshold
+        if p.fit_on_consulted and p.min_support <= consulted.sum() < rows.size:
+            sub = orders[consulted] if orders is not None else None
+            model.mixture = select_mixture(offsets[consulted], p.k_max, self.rng, orders=sub, restarts=p.restarts,
+                                           max_iter=p.em_max_iter)
+            model.offset = float(model.mixture.means[prediction_mode(model.mixture, offsets[consulted], p.min_support, sub)])
+            errors = np.degrees(angular_error(theta_f + model.offset, hand, symmetry))
+            correct = errors <= p.error_threshold_deg
+            model.ksd, model.threshold = ks_distance(presence[rows][correct], presence[rows][~correct])
+            model.n_correct = int(correct.sum())
 
     def _generate(self, g: str, responses: ImageResponses, index: int) -> tuple[str, ...]:
         """Two new features from case *index* (whose *responses* these are)."""
