@@ -166,12 +166,21 @@ def results_table(results: dict[str, dict]) -> list[str]:
         op = visual["orientation_prediction"]
         rows.append(f"| orientation prediction, 2-fold CV: median error | \"on the order of the training noise\" | "
                     f"{_num(op['median_abs_error_deg'], 1)} deg ({_pct(op['frac_within_15deg'])} within 15 deg) |")
+        for family, block in sorted((op.get("per_family") or {}).items()):
+            rows.append(f"| orientation prediction, {family.replace('_', ' ')}s: median error | — | "
+                        f"{_num(block['median_abs_error_deg'], 1)} deg ({_pct(block['frac_within_15deg'])} within 15 deg) |")
         g = visual["grasping"]
-        for key, label in (("native_two", "two-fingered native"), ("native_three", "three-fingered native"),
-                           ("visual", "vision-recommended")):
-            rows.append(f"| {label}: above 0.7, median probes, over 20 probes | Fig. 16 | "
-                        f"{_pct(_get(g, key, 'frac_above_0_7'))}, {_num(_get(g, key, 'median_probes'), 1)}, "
-                        f"{_pct(_get(g, key, 'frac_over_20_probes'))} |")
+        for family in visual.get("targets", {}) or [None]:
+            where = "" if family is None else f", {family.replace('_', ' ')}s"
+            for key, label in (("native_two", "two-fingered native"), ("native_three", "three-fingered native"),
+                               ("visual", "vision-recommended")):
+                block = _get(g, key) if family is None else _get(g, key, "per_family", family)
+                rows.append(f"| {label}{where}: above 0.7, median probes, over 20 probes | Fig. 16 | "
+                            f"{_pct(_get(block, 'frac_above_0_7'))}, {_num(_get(block, 'median_probes'), 1)}, "
+                            f"{_pct(_get(block, 'frac_over_20_probes'))} |")
+            if family is not None:
+                met = [name.replace("_", " ") for name, ok in visual["targets"][family].items() if ok]
+                rows.append(f"| Fig. 16 findings met{where} | all three | {', '.join(met) or 'none'} |")
     barrett = _get(results, "barrett", "summary")
     magilla = _get(results, "magilla", "summary")
     if barrett:
