@@ -346,23 +346,20 @@ class VisualContextLearner:
         offsets = wrap_angle(hand - theta_f)
         p = self.params
         orders = symmetry if p.symmetric_offsets else None
-        model.mixture = select_mixture(offsets, p.k_max, self.rng, orders=orders, restarts=p.restarts,
-                                       max_iter=p.em_max_iter)
-        model.offset = float(model.mixture.means[prediction_mode(model.mixture, offsets, p.min_support, orders)])
-        errors = np.degrees(angular_error(theta_f + model.offset, hand, symmetry))
-        correct = errors <= p.error_threshold_deg
-        model.ksd, model.threshold = ks_distance(presence[rows][correct], presence[rows][~correct])
-        model.n_correct = int(correct.sum())
-        consulted = presence[rows] >= model.threshold
-        if p.fit_on_consulted and p.min_support <= consulted.sum() < rows.size:
-            sub = orders[consulted] if orders is not None else None
-            model.mixture = select_mixture(offsets[consulted], p.k_max, self.rng, orders=sub, restarts=p.restarts,
+
+        def fit(subset: np.ndarray) -> None:  # mixture and mode of offsets[subset]; record over all rows
+            sub = orders[subset] if orders is not None else None
+            model.mixture = select_mixture(offsets[subset], p.k_max, self.rng, orders=sub, restarts=p.restarts,
                                            max_iter=p.em_max_iter)
-            model.offset = float(model.mixture.means[prediction_mode(model.mixture, offsets[consulted], p.min_support, sub)])
-            errors = np.degrees(angular_error(theta_f + model.offset, hand, symmetry))
-            correct = errors <= p.error_threshold_deg
+            model.offset = float(model.mixture.means[prediction_mode(model.mixture, offsets[subset], p.min_support, sub)])
+            correct = np.degrees(angular_error(theta_f + model.offset, hand, symmetry)) <= p.error_threshold_deg
             model.ksd, model.threshold = ks_distance(presence[rows][correct], presence[rows][~correct])
             model.n_correct = int(correct.sum())
+
+        fit(np.ones(rows.size, dtype=bool))
+        consulted = presence[rows] >= model.threshold
+        if p.fit_on_consulted and p.min_support <= consulted.sum() < rows.size:
+            fit(consulted)
 
     def _generate(self, g: str, responses: ImageResponses, index: int) -> tuple[str, ...]:
         """Two new features from case *index* (whose *responses* these are)."""
