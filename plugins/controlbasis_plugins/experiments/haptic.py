@@ -301,7 +301,8 @@ def summarise(context, basis, families, models: ModelSet, training: dict, result
     # The best single controller is chosen on the model-building epochs, the robot's experience
     # of each controller before learning, and evaluated on the fresh setups; choosing it on the
     # evaluation setups themselves (the hindsight rows) picks the luckiest of close controllers.
-    epochs = read_json(context.out / "models_run.json")["scores"]
+    models_run = read_json(context.out / "models_run.json")
+    epochs = models_run["scores"]
     best = best_of(lambda n: float(np.mean([s for f in families for s in epochs[n][f]])))
     per_family_best = {f: best_of(lambda n: float(np.mean(epochs[n][f]))) for f in families}
     hindsight = best_of(lambda n: table(alone[n])["mean_score"] or 0.0)
@@ -358,7 +359,7 @@ def summarise(context, basis, families, models: ModelSet, training: dict, result
     }, target=0.93)
     _context_graphs(context.out, models, training["transitions"])
     stop_run = context.out / "haptic_stop.json"
-    total_probes = read_json(context.out / "models_run.json")["probes"] + training["probes"] + sum(
+    total_probes = models_run["probes"] + training["probes"] + sum(
         sum(a["probes"] for a in r["alone"].values()) + r["learned"]["probes"] + r["fixed_order"]["probes"]
         + r.get("fixed_order_haptic", {}).get("probes", 0) for r in results
     ) + (read_json(stop_run)["probes"] if haptic and stop_run.exists() else 0)

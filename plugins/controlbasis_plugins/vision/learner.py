@@ -248,8 +248,6 @@ class VisualContextLearner:
                 for m, p, t in zip(models, presence, theta):
                     m.presence.append(float(p))
                     m.orientation.append(float(t))
-        else:
-            responses = self._responses(index)
 
         g = case.grasp_type
         first = self._recommend(g, *self._column(g, index))
@@ -263,7 +261,7 @@ class VisualContextLearner:
             second_error = self._error_deg(second, case)
             self._mark_used(g, second)
             if second_error is None or second_error > self.params.error_threshold_deg:
-                new = self._generate(g, responses, index)
+                new = self._generate(g, index)
         pruned = self._prune() if self.n_learned % self.params.prune_every == 0 else ()
         return LearnOutcome(first, first_error, re_estimated, second_error, new, pruned)
 
@@ -361,10 +359,11 @@ class VisualContextLearner:
         if p.fit_on_consulted and p.min_support <= consulted.sum() < rows.size:
             fit(consulted)
 
-    def _generate(self, g: str, responses: ImageResponses, index: int) -> tuple[str, ...]:
-        """Two new features from case *index* (whose *responses* these are)."""
+    def _generate(self, g: str, index: int) -> tuple[str, ...]:
+        """Two new features from case *index*."""
         p = self.params
         models = self.sets[g]
+        responses = self._responses(index)
         new = [random_primitive(responses, self.rng)]
         parents = [m for m in models.values() if m.presence[index] > 0 and m.feature.order < p.max_order]
         if parents:

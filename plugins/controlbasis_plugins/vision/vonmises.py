@@ -135,15 +135,19 @@ class VonMisesMixture:
     def hard_assignments(self, theta: np.ndarray, orders: np.ndarray | None = None) -> np.ndarray:
         """``z_i = argmax_k tau_ik``; with *orders*, the component of each observation's most
         likely ``(member, component)`` pair."""
-        sym = _Symmetric(_validate_angles(theta), orders)
-        return sym.argmax(sym.log_joint(self.weights, self.means, self.kappas))[1]
+        return self._likeliest_pairs(theta, orders)[2]
 
     def likeliest_members(self, theta: np.ndarray, orders: np.ndarray | None = None) -> np.ndarray:
         """Each observation's member of its most likely ``(member, component)`` pair, in
         ``[-pi, pi)`` (the angles themselves without *orders*): where to draw it."""
-        sym = _Symmetric(_validate_angles(theta), orders)
-        rows, _ = sym.argmax(sym.log_joint(self.weights, self.means, self.kappas))
+        sym, rows, _ = self._likeliest_pairs(theta, orders)
         return wrap_angle(sym.points[rows])
+
+    def _likeliest_pairs(self, theta: np.ndarray, orders: np.ndarray | None):
+        """``(members, point, component)`` of each observation's most likely pair."""
+        sym = _Symmetric(_validate_angles(theta), orders)
+        rows, components = sym.argmax(sym.log_joint(self.weights, self.means, self.kappas))
+        return sym, rows, components
 
     def to_json(self) -> dict[str, Any]:
         return {
