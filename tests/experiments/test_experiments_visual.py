@@ -219,7 +219,7 @@ def test_a_learner_file_that_does_not_parse_is_refused(tmp_path):
 
 def small(tmp_path):
     return reduced("visual_context", tmp_path, evaluation=6, cylinder=1, rectangular_prism=7,
-                   triangular_prism=7, candidates=8, max_epochs=1)
+                   triangular_prism=7, candidates=8, max_epochs=1, oracle="false")
 
 
 def test_the_oracle_grasps_each_test_object_from_its_own_best_labelled_grasp(tmp_path):
@@ -231,6 +231,15 @@ def test_the_oracle_grasps_each_test_object_from_its_own_best_labelled_grasp(tmp
     # The best of 2 x 8 candidate grasps of the same object beats one random orientation.
     assert oracle["mean_score"] >= two["mean_score"]
     assert oracle["median_probes"] <= two["median_probes"]
+    # The Fig. 16 checks applied to the oracle: what any recommendation could meet.
+    assert set(summary["oracle_targets"]) == set(PRISMS)
+    for family, reach in summary["oracle_targets"].items():
+        cell = {c: summary["grasping"][c]["per_family"][family] for c in ("native_two", "native_three", "oracle")}
+        assert reach["score_at_least_best_native"] == (
+            cell["oracle"]["frac_above_0_7"] >= max(cell["native_two"]["frac_above_0_7"], cell["native_three"]["frac_above_0_7"]))
+        assert reach["median_probes_halved"] == (
+            cell["oracle"]["median_probes"] <= 0.5 * min(cell["native_two"]["median_probes"], cell["native_three"]["median_probes"]))
+        assert set(reach) == set(summary["targets"][family])
     assert {"fig16_scores.png", "fig16_probes.png"} <= set(summary["figures"])
 
 
@@ -253,7 +262,7 @@ def test_reduced_run_summary_figures_and_cache(tmp_path):
     visual_table = summary["grasping"]["visual"]
     recommended = sum(sum(c.values()) for c in visual_table["controllers"].values())
     assert recommended + visual_table["fallbacks"] == 6
-    assert set(summary["targets"]) == set(PRISMS)
+    assert set(summary["targets"]) == set(PRISMS) and "oracle_targets" not in summary
     assert summary["data"]["n_objects"] == 15 and summary["data"]["per_family"]["cylinder"] == 1
     for name in ("fig13_mixtures.png", "fig15_orientation_errors.png", "fig16_scores.png", "fig16_probes.png"):
         assert (tmp_path / "a" / "figures" / name).read_bytes()[:4] == b"\x89PNG"
@@ -286,3 +295,5 @@ def test_full_visual_experiment_primes_rectangle_grasps(tmp_path):
     assert summary["targets"]["rectangular_prism"] == {
         "score_at_least_best_native": True, "median_probes_halved": True, "long_trials_nearly_gone": True}
     assert summary["targets"]["triangular_prism"]["score_at_least_best_native"]
+    # Each object's own best labelled grasp beats both natives' scores on both families.
+    assert all(reach["score_at_least_best_native"] for reach in summary["oracle_targets"].values())

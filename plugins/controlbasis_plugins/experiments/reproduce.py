@@ -173,7 +173,9 @@ def results_table(results: dict[str, dict]) -> list[str]:
         for family in visual.get("targets", {}) or [None]:
             where = "" if family is None else f", {family.replace('_', ' ')}s"
             for key, label in (("native_two", "two-fingered native"), ("native_three", "three-fingered native"),
-                               ("visual", "vision-recommended")):
+                               ("visual", "vision-recommended"), ("oracle", "each object's own best labelled grasp")):
+                if key not in g:
+                    continue
                 block = _get(g, key) if family is None else _get(g, key, "per_family", family)
                 rows.append(f"| {label}{where}: above 0.7, median probes, over 20 probes | Fig. 16 | "
                             f"{_pct(_get(block, 'frac_above_0_7'))}, {_num(_get(block, 'median_probes'), 1)}, "
@@ -181,6 +183,9 @@ def results_table(results: dict[str, dict]) -> list[str]:
             if family is not None:
                 met = [name.replace("_", " ") for name, ok in visual["targets"][family].items() if ok]
                 rows.append(f"| Fig. 16 findings met{where} | all three | {', '.join(met) or 'none'} |")
+                if family in (visual.get("oracle_targets") or {}):
+                    reach = [name.replace("_", " ") for name, ok in visual["oracle_targets"][family].items() if ok]
+                    rows.append(f"| Fig. 16 findings a perfect recommendation meets{where} | — | {', '.join(reach) or 'none'} |")
     barrett = _get(results, "barrett", "summary")
     magilla = _get(results, "magilla", "summary")
     if barrett:

@@ -20,7 +20,9 @@ Three phases:
 With ``parameters.oracle``, each test object is also labelled as the data are (both grasp
 types from every candidate orientation, in DART) and grasped afresh from its own best
 grasp: ``grasping.oracle``, what a perfect recommendation could reach with these
-controllers (it costs ``data.candidates`` x 2 runs per test object).
+controllers (it costs ``data.candidates`` x 2 runs per test object). ``summary.oracle_targets``
+applies the checks below to it: a finding the oracle misses is out of reach of any visual
+system with these grasp controllers, not a failure of the learner.
 
 ``summary.targets`` checks the paper's finding per family: the visual condition's
 ``frac_above_0_7`` at least that of the better native controller, its median probes at
@@ -295,6 +297,8 @@ def summarise(context, data, cv, trained, learner, trial_setups, recommendations
         for f in grasp_families
     }
     targets = {f: _targets(grasping, f, params.long_trial_limit) for f in grasp_families}
+    oracle_targets = ({f: _targets(grasping, f, params.long_trial_limit, "oracle") for f in grasp_families}
+                      if "oracle" in grasping else None)
 
     test_fams = fold_test_families(data.families(), [c["symmetry_order"] for c in data.labels], context.seed, params.folds)
     for fold, fams in zip(cv["folds"], test_fams):
@@ -338,13 +342,16 @@ def summarise(context, data, cv, trained, learner, trial_setups, recommendations
         "orientation_prediction": orientation,
         "grasping": grasping,
         "targets": targets,
+        **({"oracle_targets": oracle_targets} if oracle_targets is not None else {}),
         "figures": sorted(p.name for p in figures.glob("*.png")),
         "timing": {k: round(v, 3) if isinstance(v, float) else v for k, v in timing.items()},
     }
 
 
-def _targets(grasping: dict, family: str, long_limit: float) -> dict:
-    two, three, visual = (grasping[c]["per_family"][family] for c in CONDITIONS)
+def _targets(grasping: dict, family: str, long_limit: float, condition: str = "visual") -> dict:
+    """The paper's three Fig. 16 findings for *condition*'s grasps of *family* (module docstring)."""
+    two, three = (grasping[c]["per_family"][family] for c in ("native_two", "native_three"))
+    visual = grasping[condition]["per_family"][family]
     if not visual["n"]:
         return {}
     return {
