@@ -351,13 +351,13 @@ def summarise(context, data, cv, trained, learner, trial_setups, recommendations
 def _targets(grasping: dict, family: str, long_limit: float, condition: str = "visual") -> dict:
     """The paper's three Fig. 16 findings for *condition*'s grasps of *family* (module docstring)."""
     two, three = (grasping[c]["per_family"][family] for c in ("native_two", "native_three"))
-    visual = grasping[condition]["per_family"][family]
-    if not visual["n"]:
+    primed = grasping[condition]["per_family"][family]
+    if not primed["n"]:
         return {}
     return {
-        "score_at_least_best_native": visual["frac_above_0_7"] >= max(two["frac_above_0_7"], three["frac_above_0_7"]),
-        "median_probes_halved": visual["median_probes"] <= 0.5 * min(two["median_probes"], three["median_probes"]),
-        "long_trials_nearly_gone": visual["frac_over_20_probes"] <= long_limit,
+        "score_at_least_best_native": primed["frac_above_0_7"] >= max(two["frac_above_0_7"], three["frac_above_0_7"]),
+        "median_probes_halved": primed["median_probes"] <= 0.5 * min(two["median_probes"], three["median_probes"]),
+        "long_trials_nearly_gone": primed["frac_over_20_probes"] <= long_limit,
     }
 
 
