@@ -99,6 +99,18 @@ def test_each_triangle_face_gives_its_normal(exact):
     assert touched == {0, 1, 2}
 
 
+def test_mesh_files_do_not_outlive_their_load(tmp_path, monkeypatch):
+    """A prism's mesh goes through files only while DART parses it: worker processes exit
+    without finalizers, and a folder kept for the world's lifetime was left behind by each."""
+    monkeypatch.setattr("tempfile.tempdir", str(tmp_path))
+    world = GraspWorld(ROBOT, position_noise=0.0, normal_noise=0.0, rng=np.random.default_rng(0))
+    obj = triangular_prism(np.array([[0.0, 0.0], [0.06, 0.0], [0.02, 0.05]]), 0.06)
+    world.reset(obj, 0.0)
+    assert world.place(("T", "1"))["T"].outcome is ProbeOutcome.CONTACT
+    world.reset(obj, 1.0)  # the second load comes from the cache of shapes
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_unreachable_targets_leave_the_finger_where_it_was(exact):
     exact.reset(rectangular_prism(0.05, 0.05, 0.06), 0.0)
     placed = exact.place("1")["1"]

@@ -128,3 +128,43 @@ def test_model_step_vanishes_at_a_minimum_where_eps_stays_positive():
         extrapolations.append(squared_residual(points, normals) / slope)
     assert steps[0] > steps[1] > steps[2] and steps[2] < 1e-3
     assert extrapolations[2] > 10 * extrapolations[0] and extrapolations[2] > 0.05  # eps / slope: metres off the face
+
+
+def test_planar_probes_follow_the_surface_within_the_grasp_plane():
+    rng = np.random.default_rng(3)
+    points = rng.normal(scale=0.03, size=(3, 3))
+    normals = rng.normal(size=(3, 3)) * [1.0, 1.0, 0.1]
+    normals[2] = [0.0, 0.0, 1.0]  # a face towards the palm: no direction across it in the plane
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    free = GraspController(tuple("ABC"), ControllerParams(planar=False))
+    planar = GraspController(tuple("ABC"), ControllerParams(planar=True))
+    free.begin(), planar.begin()
+    full, inplane = free.descent_directions(points, normals), planar.descent_directions(points, normals)
+    np.testing.assert_allclose(inplane[:, 2], 0.0, atol=1e-15)  # no vertical component
+    np.testing.assert_allclose(np.sum(inplane * normals, axis=1), 0.0, atol=1e-15)  # tangent
+    np.testing.assert_array_equal(inplane[2], 0.0)
+    for i in range(2):  # the component of the full tangential gradient along the plane's tangent
+        across = np.cross([0.0, 0.0, 1.0], normals[i])
+        across /= np.linalg.norm(across)
+        np.testing.assert_allclose(inplane[i], (full[i] @ across) * across, atol=1e-12)
+
+
+def test_planar_grasps_keep_three_contacts_level_in_dart(world):
+    """Noisy sensing walks free probes up and down a prism's faces; three contacts at
+    different heights need friction for any internal force (their plane tilts)."""
+    from controlbasis_plugins.dart.objects import sample_object
+    from controlbasis_plugins.experiments.trials import run_to_convergence
+
+    spread = {}
+    for planar in (False, True):
+        rng = np.random.default_rng(11)
+        heights = []
+        for _ in range(8):
+            obj = sample_object("triangular_prism", rng)
+            world.reseed(rng)
+            world.reset(obj, float(rng.uniform(-math.pi, math.pi)))
+            run_to_convergence(world, ("T", "1", "2"), ControllerParams(planar=planar), 50)
+            z = [p[2] for p, _ in world.contacts_world().values()]
+            heights.append(max(z) - min(z))
+        spread[planar] = max(heights)
+    assert spread[True] < 1e-3 and spread[False] > 3e-3, spread

@@ -14,9 +14,7 @@ from __future__ import annotations
 import abc
 import enum
 import math
-import shutil
 import tempfile
-import weakref
 from collections import OrderedDict
 from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
@@ -167,8 +165,7 @@ class TrialWorld(abc.ABC):
         self._rng = rng
         self._render_rng = rng.spawn(1)[0]
         self._build_collision()
-        self._mesh_cache: OrderedDict[str, tuple] = OrderedDict()
-        self._cache_dir: Path | None = None
+        self._mesh_cache: OrderedDict[tuple, tuple] = OrderedDict()
         self._object: ObjectSpec | None = None
         self._preshape = self.default_preshape
         self._probes = 0
@@ -247,23 +244,23 @@ class TrialWorld(abc.ABC):
 
     def _mesh_shape(self, obj: ObjectSpec):
         """A DART MeshShape of *obj* (object frame), loaded through assimp from an .obj file;
-        the last ``_MESH_CACHE_SIZE`` meshes are kept."""
-        if self._cache_dir is None:
-            self._cache_dir = Path(tempfile.mkdtemp(prefix="controlbasis-dart-"))
-            weakref.finalize(self, shutil.rmtree, str(self._cache_dir), True)
-        path = obj.write_obj(self._cache_dir)
-        key = path.name
+        the last ``_MESH_CACHE_SIZE`` meshes are kept. The files live only while DART parses
+        them: a worker process exits without running finalizers, so a folder kept for the
+        world's lifetime would outlive it."""
+        key = (obj.family, obj.polygon.tobytes(), float(obj.height))  # all a prism's mesh depends on
         if key in self._mesh_cache:
             self._mesh_cache.move_to_end(key)
             return self._mesh_cache[key][0]
-        urdf = path.with_suffix(".urdf")
-        urdf.write_text(
-            f'<robot name="object"><link name="object"><collision><geometry><mesh filename="{path}"/>'
-            "</geometry></collision></link></robot>\n"
-        )
-        skeleton = dart.utils.DartLoader().parseSkeleton(str(urdf))
+        with tempfile.TemporaryDirectory(prefix="controlbasis-dart-") as folder:
+            path = obj.write_obj(Path(folder))
+            urdf = path.with_suffix(".urdf")
+            urdf.write_text(
+                f'<robot name="object"><link name="object"><collision><geometry><mesh filename="{path}"/>'
+                "</geometry></collision></link></robot>\n"
+            )
+            skeleton = dart.utils.DartLoader().parseSkeleton(str(urdf))
         if skeleton is None:
-            raise RobotError(f"DART could not load the object mesh {path}")
+            raise RobotError(f"DART could not load the mesh of {obj.family} {obj.dimensions}")
         shape = skeleton.getBodyNode(0).getShapeNode(0).getShape()
         self._mesh_cache[key] = (shape, skeleton)  # keep the skeleton alive with its shape
         while len(self._mesh_cache) > _MESH_CACHE_SIZE:

@@ -9,8 +9,8 @@ holds the hand's kinematics, its guarded moves and its sensing.
 Geometry (documented choice). The hand approaches from above (hand z = world down) with its
 palm ``wrist_height`` above the table, turned by ``theta_h`` about the vertical. Fingertips
 touch the object's lateral faces at one depth below the palm (``contact_depth``), so grasps
-are effectively planar in the hand's xy plane; a probe may still move a contact vertically
-if the controller asks for it.
+are planar in the hand's xy plane; a probe may still move a contact vertically if the
+controller asks for it (the grasp controllers do not, unless ``planar`` is off).
 
 Contact queries use DART's FCL detector with primitive shapes: the fingertip is a sphere of
 radius ``tip_radius``; a guarded move traces that sphere along its approach direction. Every

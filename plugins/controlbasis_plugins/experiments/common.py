@@ -26,6 +26,7 @@ class ControlModel(_Strict):
     eps_dot_tol: float = Field(default=ControllerParams.eps_dot_tol, ge=0)
     settle: int = Field(default=ControllerParams.settle, ge=1)
     length_scale: float = Field(default=ControllerParams.length_scale, gt=0)
+    planar: bool = ControllerParams.planar  # probes stay in the grasp plane (see ControllerParams)
 
     def params(self) -> ControllerParams:
         return ControllerParams(**self.model_dump())

@@ -14,7 +14,7 @@ finger's own probes, ``-(delta n . d) / |d|^2`` (clipped to ``[0, max_curvature]
 smoothed), starting from ``prior_curvature``.
 
 One :meth:`GraspController.step` is one probe ("contact movement"): the finger whose
-tangential gradient is largest moves against it by the Gauss-Newton step of the local model
+tangential gradient (within the grasp plane: ``ControllerParams.planar``) is largest moves against it by the Gauss-Newton step of the local model
 (the residual ``rho`` linearised along the move; ``eps = |rho|^2`` is minimised there, see
 :meth:`GraspController.model_step`), at most ``trust`` metres. The trust region grows after
 a probe that lowers ``eps`` and halves after one that does not. The controller *converges* when ``|eps_dot|`` stays under
@@ -45,7 +45,9 @@ from .wrench import (
 
 #: Names the controller's algorithm for caches of its results (e.g. the visual context's
 #: labelled data): change it whenever a change of this module changes what pi_c does.
-ALGORITHM = "gauss-newton-step/1"
+ALGORITHM = "gauss-newton-step/2"  # /2: probes in the grasp plane by default (planar)
+
+_APPROACH = np.array([0.0, 0.0, 1.0])  # the hand's approach axis, hand frame
 
 
 class Status(enum.Enum):
@@ -56,7 +58,18 @@ class Status(enum.Enum):
 
 @dataclass(frozen=True)
 class ControllerParams:
-    """Tuning of the grasp controllers (lengths in metres, ``eps`` dimensionless)."""
+    """Tuning of the grasp controllers (lengths in metres, ``eps`` dimensionless).
+
+    ``planar``: probes move a contact only along the surface's line in the grasp plane,
+    the plane perpendicular to the hand's approach axis (hand z), as the hands here grasp
+    (fingertips at one depth). With ``False`` a probe follows the whole tangent plane, and
+    sensing noise walks the contacts up and down a prism's faces: 1.4 mm apart in height
+    (median; 90th percentile 3.9 mm) after a three-fingered grasp of a triangle. ``mu0``
+    punishes that hard, because three contacts' internal forces lie in their own plane, which
+    then tilts against the horizontal normals; two contacts 1.4 cm apart and 3 mm off in
+    height took one grasp from mu0 0.02 to 0.41. Measured in DART (240 runs a cell, README):
+    grasp(T,1,2) on triangles 0.50 of scores above 0.7 free, 0.73 planar.
+    """
 
     initial_step: float = 0.012
     max_step: float = 0.02
@@ -69,6 +82,7 @@ class ControllerParams:
     shrink: float = 0.5
     prior_curvature: float = 25.0
     max_curvature: float = 200.0
+    planar: bool = True
 
 
 @dataclass
@@ -108,6 +122,11 @@ class GraspController:
         grad_n = 2.0 * rho[:3] + 2.0 / scale * np.cross(rho[3:], arms)
         kappa = np.array([self.curvature[label] for label in self.labels])[:, None]
         gradient = grad_p - kappa * grad_n
+        if self.params.planar:  # the tangent's direction in the grasp plane; none on a face facing the palm
+            across = np.cross(_APPROACH, normals)
+            size = np.linalg.norm(across, axis=1, keepdims=True)
+            across = np.where(size > 1e-6, across / np.maximum(size, 1e-6), 0.0)
+            return np.sum(gradient * across, axis=1, keepdims=True) * across
         return gradient - np.sum(gradient * normals, axis=1, keepdims=True) * normals
 
     def model_step(self, points: np.ndarray, normals: np.ndarray, i: int, u: np.ndarray, slope: float) -> float:
