@@ -14,13 +14,15 @@ finger's own probes, ``-(delta n . d) / |d|^2`` (clipped to ``[0, max_curvature]
 smoothed), starting from ``prior_curvature``.
 
 One :meth:`GraspController.step` is one probe ("contact movement"): the finger whose
-tangential gradient (within the grasp plane: ``ControllerParams.planar``) is largest moves against it by the Gauss-Newton step of the local model
-(the residual ``rho`` linearised along the move; ``eps = |rho|^2`` is minimised there, see
-:meth:`GraspController.model_step`), at most ``trust`` metres. The trust region grows after
-a probe that lowers ``eps`` and halves after one that does not. The controller *converges* when ``|eps_dot|`` stays under
-``eps_dot_tol`` for ``settle`` probes, when ``eps`` is under ``eps_goal``, or when the
-trust region shrinks under ``min_step`` (no probe reduces ``eps``); it *fails* when its
-fingers lose contact or no finger can reach any step.
+tangential gradient (within the grasp plane: ``ControllerParams.planar``) is largest moves
+against it by the Gauss-Newton step of the local model (the residual ``rho`` linearised
+along the move; ``eps = |rho|^2`` is minimised there, see
+:meth:`GraspController.model_step`), at most ``trust`` metres. The trust region grows
+after a probe that lowers ``eps`` and halves after one that does not. The controller
+*converges* when ``|eps_dot|`` stays under ``eps_dot_tol`` for ``settle`` probes, when
+``eps`` is under ``eps_goal``, or when the trust region shrinks under ``min_step`` (no
+probe reduces ``eps``); it *fails* when its fingers lose contact or no finger can reach
+any step.
 
 Every probe yields an observation ``o = [eps, eps_dot]``: ``eps`` before the probe and
 ``eps_dot`` its change over the probe (per probe, not per second).
@@ -67,8 +69,9 @@ class ControllerParams:
     (median; 90th percentile 3.9 mm) after a three-fingered grasp of a triangle. ``mu0``
     punishes that hard, because three contacts' internal forces lie in their own plane, which
     then tilts against the horizontal normals; two contacts 1.4 cm apart and 3 mm off in
-    height took one grasp from mu0 0.02 to 0.41. Measured in DART (240 runs a cell, README):
-    grasp(T,1,2) on triangles 0.50 of scores above 0.7 free, 0.73 planar.
+    height took one grasp from mu0 0.02 to 0.41. Measured with ``schedules/native.toml``
+    (400 trials; README): grasp(T,1,2) on triangles 0.40 of scores above 0.7 free, 0.60
+    planar.
     """
 
     initial_step: float = 0.012
