@@ -34,3 +34,16 @@ def test_same_seed_same_summary_and_workers_do_not_matter(reduce, tmp_path):
     assert json.dumps(without_timing(first), sort_keys=True) == json.dumps(without_timing(second), sort_keys=True)
     other = run(path, tmp_path / "c", seed=1)
     assert without_timing(other) != without_timing(first)
+
+
+def test_the_control_table_reaches_the_grasp_controllers():
+    import pydantic
+    import pytest
+
+    from controlbasis_plugins.experiments.common import ControlModel
+    from controlbasis_plugins.grasp.controller import ControllerParams
+
+    assert ControlModel().params() == ControllerParams()
+    assert ControlModel.model_validate({"planar": False, "settle": 3}).params() == ControllerParams(planar=False, settle=3)
+    with pytest.raises(pydantic.ValidationError, match="grow"):
+        ControlModel.model_validate({"grow": 2.0})  # not a schedule knob

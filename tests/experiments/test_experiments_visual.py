@@ -1,6 +1,7 @@
 """The visual context experiment: labelled data and its cache, angle conventions, bad input,
 and a reduced run of schedules/visual_context.toml (summary fields, figures)."""
 
+import dataclasses
 import json
 import math
 import types
@@ -129,6 +130,8 @@ def test_data_is_labelled_cached_and_loaded_not_recomputed(tmp_path, monkeypatch
     # Anything that changes the data changes the key.
     assert tiny_settings(str(tmp_path / "here"), seed=1).key() != settings.key()
     assert tiny_settings(str(tmp_path / "here"), candidates=6).key() != settings.key()
+    free = dataclasses.replace(settings, control=ControllerParams(planar=False))
+    assert free.key() != settings.key()  # labels found with the other probe geometry
 
 
 def test_default_cache_folder_is_the_environment_variable(cache):
