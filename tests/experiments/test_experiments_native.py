@@ -2,7 +2,12 @@
 
 import json
 
+import pydantic
+import pytest
 from experiment_runs import run, without_timing
+
+from controlbasis_plugins.experiments.common import ControlModel
+from controlbasis_plugins.grasp.controller import ControllerParams
 
 FIELDS = {"n", "frac_above_0_7", "mean_score", "std_score", "median_probes"}
 
@@ -37,12 +42,6 @@ def test_same_seed_same_summary_and_workers_do_not_matter(reduce, tmp_path):
 
 
 def test_the_control_table_reaches_the_grasp_controllers():
-    import pydantic
-    import pytest
-
-    from controlbasis_plugins.experiments.common import ControlModel
-    from controlbasis_plugins.grasp.controller import ControllerParams
-
     assert ControlModel().params() == ControllerParams()
     assert ControlModel.model_validate({"planar": False, "settle": 3}).params() == ControllerParams(planar=False, settle=3)
     with pytest.raises(pydantic.ValidationError, match="grow"):
