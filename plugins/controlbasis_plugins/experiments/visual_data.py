@@ -25,9 +25,9 @@ orientation, not the bare mu0. The learner picks the grasp type with the lower e
 value of this statistic (``Recommendation.expected_mu0`` holds it), so it chooses by the
 same criterion that labelled the case. With the bare mu0 it preferred two fingers on every
 triangle (they reach a slightly lower mu0 there, 0.07 against 0.15 on average), although the
-label, weighing probes, chose three fingers on 8-11 of 30: measured in DART, two-fingered
-grasps of triangles take a median of 22-23 probes even from their best orientation,
-three-fingered ones 12-18.
+label, weighing probes, chose three fingers on 8-11 of 30: measured in DART (before the
+controllers' probes kept to the grasp plane), two-fingered grasps of triangles took a median
+of 22-23 probes even from their best orientation, three-fingered ones 12-18.
 
 Orientations: the world yaw ``theta_h`` of the hand is stored, and its image angle
 ``camera.yaw - theta_h`` (:func:`~..dart.camera.world_yaw_to_image_angle`), which is what
