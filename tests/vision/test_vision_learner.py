@@ -115,6 +115,28 @@ def test_recommendation_prefers_the_grasp_type_with_lower_expected_mu0():
     assert hits >= 7
 
 
+def test_a_per_type_clock_discards_a_feature_only_after_cases_of_its_type():
+    """A feature is consulted only on cases of its own grasp type; on the shared clock a rare
+    type's features are discarded for the other type's cases."""
+    learner = VisualContextLearner(np.random.default_rng(5), LearnerParams(prune_every=3, prune_clock="per_type"))
+    rng = np.random.default_rng(6)
+    for k, case in enumerate(cases(9, seed=6)):
+        grasp_type = "three" if k % 6 == 5 else "two"  # one case in six is three-fingered
+        noisy = Case(case.image, rng.uniform(-math.pi, math.pi), grasp_type, case.mu0, 1)
+        before = set(learner.features("three"))
+        outcome = learner.learn(noisy)
+        if grasp_type == "two":  # the three-fingered set's clock stands still
+            assert before <= set(learner.features("three")) and not set(outcome.pruned) & before
+        if learner.n_seen[grasp_type] % 3 == 0:
+            since = learner.n_seen[grasp_type] - 3
+            assert all(m.last_used > since or m.born > since for m in learner.sets[grasp_type].values())
+    assert learner.n_seen == {"two": 15, "three": 3}
+    back = VisualContextLearner.from_json(json.loads(json.dumps(learner.to_json())), np.random.default_rng(0))
+    assert back.n_seen == learner.n_seen
+    with pytest.raises(ModelError, match="prune_clock"):
+        LearnerParams(prune_clock="weekly")
+
+
 def test_checkpoint_round_trip():
     learner = VisualContextLearner(np.random.default_rng(10))
     for case in cases(4, seed=11):

@@ -36,6 +36,7 @@ import math
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from pydantic import Field
@@ -80,6 +81,7 @@ class LearnerModel(_Strict):
     max_features: int = Field(default=60, ge=1)
     symmetric_offsets: bool = Field(default=True, description="fit offsets modulo each object's symmetry")
     fit_on_consulted: bool = Field(default=True, description="refit each mixture on the cases its feature is consulted in")
+    prune_clock: Literal["shared", "per_type"] = "shared"
 
     def params(self):
         from ..vision.learner import LearnerParams

@@ -130,9 +130,15 @@ class LearnerParams:
     # Refit each mixture on the cases where its feature is consulted (presence >= t_f), the
     # cases it predicts for; False: on every case where the feature responds at all.
     fit_on_consulted: bool = True
+    # "per_type": a feature is discarded when unused over the last prune_every cases of its
+    # own grasp type (it can only be consulted on those); "shared": over the last
+    # prune_every cases of either type.
+    prune_clock: str = "shared"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "sigmas", tuple(float(s) for s in self.sigmas))
+        if self.prune_clock not in ("shared", "per_type"):
+            raise ModelError(f"learner parameter prune_clock must be 'shared' or 'per_type', got {self.prune_clock!r}")
         positive = ("n_salient", "k_max", "restarts", "em_max_iter", "min_support", "max_order",
                     "prune_every", "max_features", "error_threshold_deg", "max_part_distance")
         for name in positive:
@@ -186,6 +192,7 @@ class VisualContextLearner:
         self.cases: list[Case] = []
         self.sets: dict[str, dict[str, _Model]] = {g: {} for g in GRASP_TYPES}
         self.n_learned = 0
+        self.n_seen = {g: 0 for g in GRASP_TYPES}  # cases learned per grasp type (the per-type clock)
         self._next_id = 0
         self._cache: OrderedDict[int, ImageResponses] = OrderedDict()
         self._index: dict[str, int] = {}  # _case_key -> index in self.cases
@@ -250,6 +257,7 @@ class VisualContextLearner:
                     m.orientation.append(float(t))
 
         g = case.grasp_type
+        self.n_seen[g] += 1
         first = self._recommend(g, *self._column(g, index))
         first_error = self._error_deg(first, case)
         self._mark_used(g, first)
@@ -262,7 +270,10 @@ class VisualContextLearner:
             self._mark_used(g, second)
             if second_error is None or second_error > self.params.error_threshold_deg:
                 new = self._generate(g, index)
-        pruned = self._prune() if self.n_learned % self.params.prune_every == 0 else ()
+        if self.params.prune_clock == "per_type":
+            pruned = self._prune((g,)) if self.n_seen[g] % self.params.prune_every == 0 else ()
+        else:
+            pruned = self._prune(GRASP_TYPES) if self.n_learned % self.params.prune_every == 0 else ()
         return LearnOutcome(first, first_error, re_estimated, second_error, new, pruned)
 
     def re_estimate(self) -> None:
@@ -325,7 +336,7 @@ class VisualContextLearner:
 
     def _mark_used(self, g: str, rec: Recommendation | None) -> None:
         if rec is not None:
-            self.sets[g][rec.feature_id].last_used = self.n_learned
+            self.sets[g][rec.feature_id].last_used = self._clock(g)
 
     def _fit(self, g: str, model: _Model) -> None:
         presence = np.asarray(model.presence)
@@ -379,7 +390,7 @@ class VisualContextLearner:
         for feature in new:
             fid = f"{g}-{self._next_id}"
             self._next_id += 1
-            models[fid] = _Model(feature, born=self.n_learned, last_used=self.n_learned)
+            models[fid] = _Model(feature, born=self._clock(g), last_used=self._clock(g))
             ids.append(fid)
         for j in range(len(self.cases)):
             presence, theta = evaluate_all(new, self._responses(j))
@@ -391,10 +402,13 @@ class VisualContextLearner:
         self._enforce_capacity(g, keep=set(ids))
         return tuple(ids)
 
-    def _prune(self) -> tuple[str, ...]:
-        since = self.n_learned - self.params.prune_every
+    def _clock(self, g: str) -> int:
+        return self.n_seen[g] if self.params.prune_clock == "per_type" else self.n_learned
+
+    def _prune(self, types: tuple[str, ...]) -> tuple[str, ...]:
         dropped = []
-        for models in self.sets.values():
+        for g in types:
+            models, since = self.sets[g], self._clock(g) - self.params.prune_every
             for fid in [fid for fid, m in models.items() if m.last_used <= since and m.born <= since]:
                 del models[fid]
                 dropped.append(fid)
@@ -434,6 +448,7 @@ class VisualContextLearner:
             "format": "controlbasis.visual_context_learner/1",
             "params": self.params.to_json(),
             "n_learned": self.n_learned,
+            "n_seen": dict(self.n_seen),
             "next_id": self._next_id,
             "cases": [_case_to_json(c) for c in self.cases],
             "sets": {g: {fid: _model_to_json(m) for fid, m in models.items()} for g, models in self.sets.items()},
@@ -447,6 +462,7 @@ class VisualContextLearner:
         try:
             learner = cls(rng, LearnerParams.from_json(data["params"]))
             learner.n_learned = int(data["n_learned"])
+            learner.n_seen = {g: int(data["n_seen"][g]) for g in GRASP_TYPES}
             learner._next_id = int(data["next_id"])
             learner.cases = [_case_from_json(c) for c in data["cases"]]
             learner._index = {_case_key(c): j for j, c in enumerate(learner.cases)}
