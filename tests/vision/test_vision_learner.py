@@ -133,6 +133,12 @@ def test_a_per_type_clock_discards_a_feature_only_after_cases_of_its_type():
     assert learner.n_seen == {"two": 15, "three": 3}
     back = VisualContextLearner.from_json(json.loads(json.dumps(learner.to_json())), np.random.default_rng(0))
     assert back.n_seen == learner.n_seen
+    older = learner.to_json()
+    del older["n_seen"]  # files written before the per-type clock: fine on the shared clock only
+    with pytest.raises(ModelError, match="n_seen"):
+        VisualContextLearner.from_json(older, np.random.default_rng(0))
+    older["params"]["prune_clock"] = "shared"
+    VisualContextLearner.from_json(older, np.random.default_rng(0))
     with pytest.raises(ModelError, match="prune_clock"):
         LearnerParams(prune_clock="weekly")
 

@@ -230,8 +230,9 @@ class VisualContextLearner:
         recommendation. Then all mixtures are re-estimated from the case list; if the new
         recommendation is still wrong, two features are generated: a random primitive from
         the image and a random expansion of an existing feature present in it. Every
-        ``prune_every`` cases, features not used for a recommendation since the last
-        discard are discarded. Cylinders (``symmetry_order=None``) teach nothing.
+        ``prune_every`` cases (of the case's own grasp type with ``prune_clock =
+        "per_type"``), features not used for a recommendation over the last ``prune_every``
+        are discarded. Cylinders (``symmetry_order=None``) teach nothing.
 
         A case equal to one already stored (same image, label and symmetry: another pass
         over the same experiences) is recommended for and learned from again, but not stored
@@ -462,7 +463,8 @@ class VisualContextLearner:
         try:
             learner = cls(rng, LearnerParams.from_json(data["params"]))
             learner.n_learned = int(data["n_learned"])
-            learner.n_seen = {g: int(data["n_seen"][g]) for g in GRASP_TYPES}
+            if "n_seen" in data or learner.params.prune_clock == "per_type":  # older files: shared clock only
+                learner.n_seen = {g: int(data["n_seen"][g]) for g in GRASP_TYPES}
             learner._next_id = int(data["next_id"])
             learner.cases = [_case_from_json(c) for c in data["cases"]]
             learner._index = {_case_key(c): j for j, c in enumerate(learner.cases)}
