@@ -49,8 +49,6 @@ from .wrench import (
 #: labelled data): change it whenever a change of this module changes what pi_c does.
 ALGORITHM = "gauss-newton-step/2"  # /2: probes in the grasp plane by default (planar)
 
-_APPROACH = np.array([0.0, 0.0, 1.0])  # the hand's approach axis, hand frame
-
 
 class Status(enum.Enum):
     RUNNING = "running"
@@ -126,7 +124,7 @@ class GraspController:
         kappa = np.array([self.curvature[label] for label in self.labels])[:, None]
         gradient = grad_p - kappa * grad_n
         if self.params.planar:  # the tangent's direction in the grasp plane; none on a face facing the palm
-            across = np.cross(_APPROACH, normals)
+            across = normals[:, [1, 0, 2]] * [-1.0, 1.0, 0.0]  # approach axis (hand z) x normal
             size = np.linalg.norm(across, axis=1, keepdims=True)
             across = np.where(size > 1e-6, across / np.maximum(size, 1e-6), 0.0)
             return np.sum(gradient * across, axis=1, keepdims=True) * across

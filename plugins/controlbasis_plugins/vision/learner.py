@@ -271,10 +271,8 @@ class VisualContextLearner:
             self._mark_used(g, second)
             if second_error is None or second_error > self.params.error_threshold_deg:
                 new = self._generate(g, index)
-        if self.params.prune_clock == "per_type":
-            pruned = self._prune((g,)) if self.n_seen[g] % self.params.prune_every == 0 else ()
-        else:
-            pruned = self._prune(GRASP_TYPES) if self.n_learned % self.params.prune_every == 0 else ()
+        types = (g,) if self.params.prune_clock == "per_type" else GRASP_TYPES
+        pruned = self._prune(types) if self._clock(g) % self.params.prune_every == 0 else ()
         return LearnOutcome(first, first_error, re_estimated, second_error, new, pruned)
 
     def re_estimate(self) -> None:
