@@ -108,7 +108,8 @@ class Learning(_Strict):
     """Q-learning with Boltzmann exploration (temperature per trial:
     ``max(temperature_min, temperature_start * temperature_decay ** trial)``); ``initial_q``
     is the value of untried actions (optimistic when at the largest reward); with
-    ``sample_average`` the n-th update of a pair steps ``max(alpha, 1/n)``."""
+    ``sample_average`` the n-th update of a pair steps ``max(alpha, n ** -step_exponent)``
+    (see :class:`controlbasis.learning.qlearning.QLearner`)."""
 
     alpha: float = Field(default=0.1, gt=0, le=1)
     gamma: float = Field(default=1.0, ge=0, le=1)
@@ -117,6 +118,7 @@ class Learning(_Strict):
     temperature_decay: float = Field(default=0.997, gt=0, le=1)
     initial_q: float = 0.0
     sample_average: bool = False
+    step_exponent: float = Field(default=1.0, gt=0.5, le=1)
 
 
 class Trials(_Strict):

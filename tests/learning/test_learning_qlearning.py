@@ -175,3 +175,20 @@ def test_sample_average_steps_are_one_over_n_then_alpha():
     learner.update("s", "a", 1.0, "s", [], terminal=True)  # 1/4 = alpha from here on
     assert learner.q("s", "a") == 0.5 + 0.25 * 0.5
     assert QLearner.from_json(learner.to_json()).sample_average
+
+
+def test_polynomial_steps_are_n_to_the_minus_exponent_down_to_alpha():
+    from controlbasis.learning.qlearning import BoltzmannSchedule, QLearner
+
+    learner = QLearner(0.4, 1.0, BoltzmannSchedule(1.0), sample_average=True, step_exponent=0.6)
+    value = 0.0
+    for n, reward in enumerate((1.0, 0.0, 0.5, 1.0, 0.0), start=1):
+        learner.update("s", "a", reward, "s", [], terminal=True)
+        value += max(0.4, n**-0.6) * (reward - value)
+        assert learner.q("s", "a") == pytest.approx(value, abs=1e-15)
+    assert 5**-0.6 < 0.4 < 4**-0.6  # the last step was the floor alpha, the one before n^-0.6
+    restored = QLearner.from_json(learner.to_json())
+    assert restored.step_exponent == 0.6 and restored.table == learner.table
+    for bad in (0.5, 1.2):
+        with pytest.raises(ValueError, match="step_exponent"):
+            QLearner(0.3, 1.0, BoltzmannSchedule(1.0), sample_average=True, step_exponent=bad)

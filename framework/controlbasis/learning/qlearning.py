@@ -63,8 +63,11 @@ class QLearner:
 
     Unvisited pairs have value ``initial_q``. ``alpha`` is the step size, ``gamma`` the
     discount per decision (not per probe). With ``sample_average``, the step of the n-th
-    update of a pair is ``max(alpha, 1/n)``: early values are plain averages of their
-    targets (no bias towards ``initial_q``), later ones track with step ``alpha``.
+    update of a pair is ``max(alpha, n ** -step_exponent)``: with the default exponent 1,
+    early values are plain averages of their targets (no bias towards ``initial_q``) and
+    later ones track with step ``alpha``; an exponent in (1/2, 1) is the polynomial rate of
+    Even-Dar and Mansour (2003), which forgets early targets faster than ``1/n`` yet
+    averages many more than a constant step (``alpha`` is then its floor).
     """
 
     def __init__(
@@ -74,17 +77,19 @@ class QLearner:
         schedule: BoltzmannSchedule,
         initial_q: float = 0.0,
         sample_average: bool = False,
+        step_exponent: float = 1.0,
     ) -> None:
-        if not (0 < alpha <= 1 and 0 <= gamma <= 1 and math.isfinite(initial_q)):
+        if not (0 < alpha <= 1 and 0 <= gamma <= 1 and math.isfinite(initial_q) and 0.5 < step_exponent <= 1):
             raise ValueError(
-                f"need 0 < alpha <= 1, 0 <= gamma <= 1, finite initial_q; "
-                f"got alpha={alpha!r}, gamma={gamma!r}, initial_q={initial_q!r}"
+                f"need 0 < alpha <= 1, 0 <= gamma <= 1, finite initial_q, 1/2 < step_exponent <= 1; "
+                f"got alpha={alpha!r}, gamma={gamma!r}, initial_q={initial_q!r}, step_exponent={step_exponent!r}"
             )
         self.alpha = float(alpha)
         self.gamma = float(gamma)
         self.schedule = schedule
         self.initial_q = float(initial_q)
         self.sample_average = bool(sample_average)
+        self.step_exponent = float(step_exponent)
         self.table: dict[str, dict[str, float]] = {}
         self.visits: dict[str, dict[str, int]] = {}
 
@@ -156,7 +161,7 @@ class QLearner:
         error = target - current
         visits = self.visits.setdefault(s, {})
         visits[a] = visits.get(a, 0) + 1
-        step = max(self.alpha, 1.0 / visits[a]) if self.sample_average else self.alpha
+        step = max(self.alpha, visits[a] ** -self.step_exponent) if self.sample_average else self.alpha
         self.table.setdefault(s, {})[a] = current + step * error
         return error
 
@@ -175,6 +180,7 @@ class QLearner:
             "gamma": self.gamma,
             "initial_q": self.initial_q,
             "sample_average": self.sample_average,
+            "step_exponent": self.step_exponent,
             "schedule": dataclasses.asdict(self.schedule),
             "q": {s: dict(row) for s, row in self.table.items()},
             "visits": {s: dict(row) for s, row in self.visits.items()},
@@ -188,7 +194,7 @@ class QLearner:
         try:
             schedule = BoltzmannSchedule(**data["schedule"])
             learner = cls(data["alpha"], data["gamma"], schedule, data["initial_q"],
-                          bool(data.get("sample_average", False)))
+                          bool(data.get("sample_average", False)), data.get("step_exponent", 1.0))
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelError(f"{where}: bad parameters: {exc}") from None
         for key, kind in (("q", float), ("visits", int)):

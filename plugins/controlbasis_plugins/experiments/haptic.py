@@ -126,7 +126,8 @@ def _new_learner(schedule) -> QLearner:
     learning = schedule.learning
     return QLearner(learning.alpha, learning.gamma,
                     BoltzmannSchedule(learning.temperature_start, learning.temperature_min, learning.temperature_decay),
-                    initial_q=learning.initial_q, sample_average=learning.sample_average)
+                    initial_q=learning.initial_q, sample_average=learning.sample_average,
+                    step_exponent=learning.step_exponent)
 
 
 def train_phase(context: RunContext, runner: HapticPolicyRunner, families, on_trial=None, *,
