@@ -120,6 +120,12 @@ class Learning(_Strict):
     sample_average: bool = False
     step_exponent: float = Field(default=1.0, gt=0.5, le=1)
 
+    @model_validator(mode="after")
+    def _exponent_needs_sample_average(self) -> "Learning":
+        if self.step_exponent != 1.0 and not self.sample_average:
+            raise ValueError("step_exponent applies only with sample_average = true")
+        return self
+
 
 class Trials(_Strict):
     """Trial counts: model-building epochs per controller and family (tau), training and

@@ -33,6 +33,8 @@ def describe_validation_error(source: str, exc: pydantic.ValidationError) -> str
     message = first["msg"]
     if first["type"] == "extra_forbidden":
         message = "unknown key"
+    elif first["type"] == "value_error":  # a validator's own message, without pydantic's prefix
+        message = message.removeprefix("Value error, ")
     value = first.get("input")
     shown = "" if isinstance(value, (dict, list)) or first["type"] == "missing" else f" (got {value!r})"
     more = f" [and {len(errors) - 1} more error(s)]" if len(errors) > 1 else ""

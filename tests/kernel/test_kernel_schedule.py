@@ -71,6 +71,10 @@ def test_good_schedule_synthesises(tmp_path):
         ('plugins = ["toy_plugin", "toy_press_plugin"]', 'plugins = ["toy_plugin", "toy_pres_plugin"]',
          r"cannot import plugin module 'toy_pres_plugin'"),
         ('[[stages]]\nname = "second"', '[[stages]]\nname = "first"', r"duplicate stage names \['first'\]"),
+        ('objects = ["test_block"]', 'objects = ["test_block"]\n[learning]\nstep_exponent = 0.7',
+         r"s\.toml: learning: step_exponent applies only with sample_average = true"),
+        ('objects = ["test_block"]', 'objects = ["test_block"]\n[learning]\nsample_average = true\nstep_exponent = 0.5',
+         r"learning\.step_exponent: .*greater than 0\.5"),
     ],
 )
 def test_bad_schedules_give_one_clear_message(tmp_path, old, new, pattern):
