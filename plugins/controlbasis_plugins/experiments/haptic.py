@@ -125,7 +125,8 @@ def build_phase(context: RunContext, basis, families, world_config, params) -> M
 def _new_learner(schedule) -> QLearner:
     learning = schedule.learning
     return QLearner(learning.alpha, learning.gamma,
-                    BoltzmannSchedule(learning.temperature_start, learning.temperature_min, learning.temperature_decay),
+                    BoltzmannSchedule(learning.temperature_start, learning.temperature_min, learning.temperature_decay,
+                                      learning.temperature_clock),
                     initial_q=learning.initial_q, sample_average=learning.sample_average,
                     step_exponent=learning.step_exponent)
 
