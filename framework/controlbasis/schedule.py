@@ -105,10 +105,8 @@ class Stage(_Strict):
 
 
 class Learning(_Strict):
-    """Q-learning with Boltzmann exploration (temperature
-    ``max(temperature_min, temperature_start * temperature_decay ** n)``, ``n`` the trial
-    or, with ``temperature_clock = "state"``, the actions taken so far in the state being
-    decided; see :class:`controlbasis.learning.qlearning.BoltzmannSchedule`); ``initial_q``
+    """Q-learning with Boltzmann exploration (temperature per trial:
+    ``max(temperature_min, temperature_start * temperature_decay ** trial)``); ``initial_q``
     is the value of untried actions (optimistic when at the largest reward); with
     ``sample_average`` the n-th update of a pair steps ``max(alpha, n ** -step_exponent)``
     (see :class:`controlbasis.learning.qlearning.QLearner`)."""
@@ -118,7 +116,6 @@ class Learning(_Strict):
     temperature_start: float = Field(default=0.5, gt=0)
     temperature_min: float = Field(default=0.01, ge=0)
     temperature_decay: float = Field(default=0.997, gt=0, le=1)
-    temperature_clock: Literal["trial", "state"] = "trial"
     initial_q: float = 0.0
     sample_average: bool = False
     step_exponent: float = Field(default=1.0, gt=0.5, le=1)

@@ -77,16 +77,3 @@ def test_the_haptic_stop_rule_takes_the_majority_outcome_of_each_state():
     visited = [("a", True), ("a", True), ("a", False), ("b", True), ("b", False), ("c", False)]
     assert stop_states_of(visited) == {"a"}  # ties do not stop
     assert stop_states_of([]) == frozenset()
-
-
-def test_the_schedules_learning_table_builds_the_learner(reduce):
-    from controlbasis import load_schedule
-    from controlbasis_plugins.experiments.haptic import _new_learner
-
-    path = reduce("haptic_grasp", **TINY)
-    learner = _new_learner(load_schedule(path))
-    assert (learner.alpha, learner.gamma, learner.sample_average, learner.step_exponent) == (0.01, 1.0, True, 0.7)
-    assert (learner.schedule.t0, learner.schedule.t_min, learner.schedule.decay, learner.schedule.clock) == (0.5, 0.02, 0.998, "trial")
-    path.write_text(path.read_text().replace("temperature_decay = 0.998", 'temperature_decay = 0.99\ntemperature_clock = "state"'))
-    learner = _new_learner(load_schedule(path))
-    assert (learner.schedule.decay, learner.schedule.clock) == (0.99, "state")

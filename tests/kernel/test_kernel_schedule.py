@@ -75,8 +75,6 @@ def test_good_schedule_synthesises(tmp_path):
          r"s\.toml: learning: step_exponent applies only with sample_average = true"),
         ('objects = ["test_block"]', 'objects = ["test_block"]\n[learning]\nsample_average = true\nstep_exponent = 0.5',
          r"learning\.step_exponent: .*greater than 0\.5"),
-        ('objects = ["test_block"]', 'objects = ["test_block"]\n[learning]\ntemperature_clock = "visits"',
-         r"learning\.temperature_clock: .*'trial' or 'state'"),
     ],
 )
 def test_bad_schedules_give_one_clear_message(tmp_path, old, new, pattern):

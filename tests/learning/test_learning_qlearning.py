@@ -192,27 +192,3 @@ def test_polynomial_steps_are_n_to_the_minus_exponent_down_to_alpha():
     for bad in (0.5, 1.2):
         with pytest.raises(ValueError, match="step_exponent"):
             QLearner(0.3, 1.0, BoltzmannSchedule(1.0), sample_average=True, step_exponent=bad)
-
-
-def test_state_clock_cools_each_state_with_its_own_experience():
-    schedule = BoltzmannSchedule(1.0, 0.05, 0.5, clock="state")
-    learner = QLearner(0.5, 1.0, schedule)
-    learner.update("often", "a", 1.0, "often", [], terminal=True)
-    for _ in range(3):
-        learner.update("often", "b", 0.0, "often", [], terminal=True)
-    actions = ["a", "b"]
-    q = learner.q_values("often", actions)
-    cooled = np.exp(q / 0.0625) / np.exp(q / 0.0625).sum()  # T = 1 * 0.5**4 after 4 updates
-    # The trial number is ignored: only the state's own updates count.
-    for trial in (0, 10_000):
-        np.testing.assert_allclose(learner.probabilities("often", actions, trial), cooled, rtol=1e-12)
-        np.testing.assert_allclose(learner.probabilities("new", actions, trial), [0.5, 0.5])
-    restored = QLearner.from_json(learner.to_json())
-    assert restored.schedule.clock == "state"
-    np.testing.assert_allclose(restored.probabilities("often", actions, 0), cooled, rtol=1e-12)
-    # The trial clock, the default, is what checkpoints without a clock meant.
-    data = learner.to_json()
-    del data["schedule"]["clock"]
-    assert QLearner.from_json(data).schedule.clock == "trial"
-    with pytest.raises(ValueError, match="clock"):
-        BoltzmannSchedule(1.0, clock="visits")

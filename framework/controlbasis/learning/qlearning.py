@@ -42,30 +42,20 @@ def canonical_key(value: Hashable) -> str:
     raise TypeError(f"cannot key a {type(value).__name__}: {value!r}")
 
 
-CLOCKS = ("trial", "state")
-
-
 @dataclass(frozen=True)
 class BoltzmannSchedule:
-    """Temperature ``max(t_min, t0 * decay**n)``, where ``n`` counts from 0 on a clock:
-    ``"trial"``, the trial number (one temperature for every state), or ``"state"``, the
-    actions taken so far in the state being decided (each state cools with its own
-    experience, so a state first met late in training is still explored there: Boltzmann
-    exploration with a state-dependent temperature, which Singh et al. (2000) show is
-    greedy in the limit with infinite exploration)."""
+    """Temperature per trial: ``max(t_min, t0 * decay**trial)`` (trial counts from 0)."""
 
     t0: float
     t_min: float = 0.0
     decay: float = 1.0
-    clock: str = "trial"
 
     def __post_init__(self) -> None:
-        if not (self.t0 >= 0 and self.t_min >= 0 and 0 < self.decay <= 1 and self.clock in CLOCKS):
-            raise ValueError(f"need t0 >= 0, t_min >= 0, 0 < decay <= 1, clock in {CLOCKS}; got {self}")
+        if not (self.t0 >= 0 and self.t_min >= 0 and 0 < self.decay <= 1):
+            raise ValueError(f"need t0 >= 0, t_min >= 0, 0 < decay <= 1; got {self}")
 
-    def temperature(self, n: int) -> float:
-        """The temperature at tick *n* of the clock."""
-        return max(self.t_min, self.t0 * self.decay**n)
+    def temperature(self, trial: int) -> float:
+        return max(self.t_min, self.t0 * self.decay**trial)
 
 
 class QLearner:
@@ -125,12 +115,8 @@ class QLearner:
         return max(row.values()) if row else self.initial_q
 
     def probabilities(self, state: Hashable, actions: Sequence[Hashable], trial: int) -> np.ndarray:
-        """Boltzmann probabilities ``softmax(Q / T)`` of ``actions``; one-hot greedy at T = 0.
-        ``T`` is the schedule's at *trial*, or at the state's count of updates with the
-        ``"state"`` clock."""
+        """Boltzmann probabilities ``softmax(Q / T)`` of ``actions``; one-hot greedy at T = 0."""
         q = self.q_values(state, self._nonempty(actions))
-        if self.schedule.clock == "state":
-            trial = sum(self.visits.get(canonical_key(state), {}).values())
         temperature = self.schedule.temperature(trial)
         if temperature == 0.0:
             p = np.zeros(len(q))

@@ -125,8 +125,7 @@ def build_phase(context: RunContext, basis, families, world_config, params) -> M
 def _new_learner(schedule) -> QLearner:
     learning = schedule.learning
     return QLearner(learning.alpha, learning.gamma,
-                    BoltzmannSchedule(learning.temperature_start, learning.temperature_min, learning.temperature_decay,
-                                      learning.temperature_clock),
+                    BoltzmannSchedule(learning.temperature_start, learning.temperature_min, learning.temperature_decay),
                     initial_q=learning.initial_q, sample_average=learning.sample_average,
                     step_exponent=learning.step_exponent)
 
