@@ -77,3 +77,16 @@ def test_the_haptic_stop_rule_takes_the_majority_outcome_of_each_state():
     visited = [("a", True), ("a", True), ("a", False), ("b", True), ("b", False), ("c", False)]
     assert stop_states_of(visited) == {"a"}  # ties do not stop
     assert stop_states_of([]) == frozenset()
+
+
+def test_the_schedules_learning_table_builds_the_learner(reduce):
+    from controlbasis import load_schedule
+    from controlbasis_plugins.experiments.haptic import _new_learner
+
+    path = reduce("haptic_grasp", **TINY)
+    learner = _new_learner(load_schedule(path))
+    assert (learner.alpha, learner.gamma, learner.sample_average, learner.step_exponent) == (0.01, 1.0, True, 0.7)
+    assert (learner.schedule.t0, learner.schedule.t_min, learner.schedule.decay) == (0.5, 0.02, 0.998)
+    path.write_text(path.read_text().replace("step_exponent = 0.7", "step_exponent = 0.9").replace("gamma = 1.0", "gamma = 0.9"))
+    learner = _new_learner(load_schedule(path))
+    assert (learner.gamma, learner.step_exponent) == (0.9, 0.9)
