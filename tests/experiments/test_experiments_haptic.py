@@ -90,3 +90,22 @@ def test_the_schedules_learning_table_builds_the_learner(reduce):
     path.write_text(path.read_text().replace("step_exponent = 0.7", "step_exponent = 0.9").replace("gamma = 1.0", "gamma = 0.9"))
     learner = _new_learner(load_schedule(path))
     assert (learner.gamma, learner.step_exponent) == (0.9, 0.9)
+
+
+def test_the_long_schedule_is_the_haptic_one_with_more_trials_and_finer_categories():
+    from pathlib import Path
+
+    from controlbasis import load_schedule
+
+    schedules = Path(__file__).parents[2] / "schedules"
+    base, long = (load_schedule(schedules / f"{name}.toml").model_dump() for name in ("haptic_grasp", "haptic_grasp_long"))
+    assert (long["trials"]["training"], long["learning"]["temperature_decay"], long["parameters"]["membership_hazard"]) == (3200, 0.999, 0.9)
+    # The temperature reaches its floor at the end of training, as in the 1600-trial schedule.
+    for s in (base, long):
+        assert abs(s["learning"]["temperature_start"] * s["learning"]["temperature_decay"] ** s["trials"]["training"]
+                   - s["learning"]["temperature_min"]) < 0.002
+    for s in (base, long):
+        for key in ("name", "description", "source"):
+            s.pop(key, None)
+        s["trials"].pop("training"), s["learning"].pop("temperature_decay"), s["parameters"].pop("membership_hazard")
+    assert long == base
