@@ -72,7 +72,7 @@ def test_full_haptic_experiment_targets(tmp_path):
 
 @pytest.mark.slow
 def test_full_long_haptic_experiment(tmp_path):
-    """The long schedule in full (about a minute on two cores)."""
+    """The long schedule in full (about a minute)."""
     from pathlib import Path
 
     summary = run(Path(__file__).parents[2] / "schedules" / "haptic_grasp_long.toml", tmp_path / "long")
@@ -80,7 +80,6 @@ def test_full_long_haptic_experiment(tmp_path):
     assert summary["training"]["trials"] == 3200
     assert evaluation["learned"]["frac_above_0_7"] > evaluation["best_single"]["frac_above_0_7"]
     assert evaluation["learned"]["std_score"] < evaluation["native"]["std_score"]
-
 
 
 def test_the_haptic_stop_rule_takes_the_majority_outcome_of_each_state():
