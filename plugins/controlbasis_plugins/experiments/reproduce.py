@@ -33,6 +33,8 @@ PARTS = (
     Part("native", "native", {"evaluation": 30}, "Native controllers (paper 5.1, Fig. 9a)"),
     Part("haptic", "haptic_grasp", {"model_epochs": 8, "training": 400, "evaluation": 40},
          "Haptic categories and the learned policy (paper 4.2, 5.1, Figs. 8-10)"),
+    Part("haptic_long", "haptic_grasp_long", {"model_epochs": 8, "training": 800, "evaluation": 40},
+         "The learned policy with twice the paper's training trials and finer haptic categories"),
     Part("visual", "visual_context",
          {"evaluation": 20, "parameters": {"data": {"objects": {"cylinder": 2, "rectangular_prism": 10,
                                                                 "triangular_prism": 10}, "candidates": 8}}},
@@ -149,6 +151,12 @@ def results_table(results: dict[str, dict]) -> list[str]:
         if "fixed_order_haptic" in ev:
             rows.append("| fixed-order policy told only the haptic state: above 0.7 | — | "
                         f"{_pct(ev['fixed_order_haptic']['frac_above_0_7'])} |")
+    long = _get(results, "haptic_long", "summary")
+    if long:
+        ev = long["evaluation"]
+        rows.append(f"| learned policy with {long['training']['trials']} training trials and finer categories: "
+                    f"above 0.7 (native, best single) | 93% with 1600 | {_pct(ev['learned']['frac_above_0_7'])} "
+                    f"({_pct(ev['native']['frac_above_0_7'])}, {_pct(ev['best_single']['frac_above_0_7'])}) |")
     if native:
         pc = native["per_controller"]
         two, three = pc.get("grasp(T,1)", {}), pc.get("grasp(T,1,2)", {})
