@@ -118,5 +118,5 @@ def test_the_long_schedule_is_the_haptic_one_with_more_trials_and_finer_categori
     for s in (base, long):
         for key in ("name", "description", "source"):
             s.pop(key, None)
-        s["trials"].pop("training"), s["learning"].pop("temperature_decay"), s["parameters"].pop("membership_hazard")
+        del s["trials"]["training"], s["learning"]["temperature_decay"], s["parameters"]["membership_hazard"]
     assert long == base
