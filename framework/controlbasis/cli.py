@@ -127,6 +127,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
     """The parser; with *plugins* not None, a kernel with the built-ins, entry points and
     *plugins* adds its plugins' subcommands (``cb_add_commands``)."""
+    from .compare import add_commands as add_compare_command
     from .parallel import add_executor_arguments
     from .sweep import add_commands as add_sweep_command
 
@@ -173,6 +174,7 @@ def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_run)
 
     add_sweep_command(sub)
+    add_compare_command(sub)
 
     if plugins is not None:
         from .kernel import Kernel

@@ -1,0 +1,114 @@
+"""controlbasis compare: paired differences of two sweeps over their common seeds."""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+
+import pytest
+from scipy.stats import wilcoxon
+
+from controlbasis import compare, sweep
+from controlbasis.cli import main
+from controlbasis.errors import ControlBasisError
+from controlbasis.parallel import ExecutorConfig
+from controlbasis.schedule import load_schedule
+
+
+def _sweep_folder(root, name, figures: dict[int, float], schedule: dict | None = None, extra=None):
+    """A folder laid out as run_sweep leaves it: seed_<n>/summary.json and the manifest."""
+    folder = root / name
+    for seed, value in figures.items():
+        (folder / f"seed_{seed}").mkdir(parents=True)
+        summary = {"seed": seed, "evaluation": {"learned": {"frac_above_0_7": value, "n": 100},
+                                                "native": {"frac_above_0_7": 0.8}}}
+        summary.update((extra or {}).get(seed, {}))
+        (folder / f"seed_{seed}" / "summary.json").write_text(json.dumps(summary))
+    (folder / "seed_99").mkdir()  # an unfinished seed: no summary yet
+    if schedule is not None:
+        (folder / sweep.MANIFEST).write_text(json.dumps({"format": sweep.SWEEP_FORMAT, "schedule": schedule}))
+    return folder
+
+
+A = {0: 0.95, 1: 0.90, 2: 0.93, 3: 0.97, 4: 0.91}
+B = {0: 0.92, 1: 0.90, 2: 0.94, 3: 0.93, 4: 0.88, 5: 0.99}  # seed 5 only in B
+
+
+def test_paired_statistics_over_the_common_seeds(tmp_path):
+    a = _sweep_folder(tmp_path, "a", A, {"trials": {"training": 3200}, "name": "x"})
+    b = _sweep_folder(tmp_path, "b", B, {"trials": {"training": 1600}, "name": "x", "extra": [1]})
+    result = compare.compare_sweeps(a, b)
+    assert result["seeds"] == [0, 1, 2, 3, 4] and result["only_b"] == [5] and result["only_a"] == []
+    assert list(result["metrics"]) == ["evaluation.learned.frac_above_0_7", "evaluation.native.frac_above_0_7"]
+    stats = result["metrics"]["evaluation.learned.frac_above_0_7"]
+    diffs = [A[s] - B[s] for s in range(5)]
+    assert stats["n"] == 5
+    assert stats["mean_a"] == pytest.approx(statistics.mean(A.values()))
+    assert stats["mean_b"] == pytest.approx(statistics.mean(B[s] for s in range(5)))
+    assert stats["diff_mean"] == pytest.approx(statistics.mean(diffs), abs=1e-6)
+    assert stats["diff_se"] == pytest.approx(statistics.stdev(diffs) / math.sqrt(5), abs=1e-6)
+    assert (stats["better"], stats["worse"], stats["ties"]) == (3, 1, 1)
+    assert stats["p_wilcoxon"] == pytest.approx(wilcoxon([d for d in diffs if d]).pvalue, abs=1e-6)
+    native = result["metrics"]["evaluation.native.frac_above_0_7"]
+    assert native["diff_mean"] == 0.0 and native["ties"] == 5 and native["p_wilcoxon"] is None
+    assert result["schedule_changes"] == [
+        {"key": "extra", "a": None, "b": [1]},
+        {"key": "trials.training", "a": 3200, "b": 1600},
+    ]
+
+
+def test_patterns_seeds_and_the_table(tmp_path):
+    extra = {s: {"timing": {"wall_s": 10.0 + s}} for s in A}
+    a = _sweep_folder(tmp_path, "a", A, extra=extra)
+    b = _sweep_folder(tmp_path, "b", B, extra=extra)
+    result = compare.compare_sweeps(a, b, ["*learned*", "timing.*"], seeds=[1, 3])
+    assert list(result["metrics"]) == ["evaluation.learned.frac_above_0_7", "evaluation.learned.n", "timing.wall_s"]
+    assert result["seeds"] == [1, 3] and result["schedule_changes"] is None
+    assert result["metrics"]["evaluation.learned.frac_above_0_7"]["diff_mean"] == pytest.approx(0.02)
+    table = compare.format_table(result)
+    assert "2 common seeds: 1,3" in table and "schedules: not recorded in both folders" in table
+    row = next(line for line in table.splitlines() if line.startswith("evaluation.learned.frac_above_0_7"))
+    assert "+0.020 +- 0.020" in row and "1/0/1" in row
+
+
+@pytest.mark.parametrize(("make", "message"), [
+    (lambda t: (t / "missing", t / "b"), "no such sweep folder"),
+    (lambda t: ((t / "empty").mkdir() or t / "empty", t / "b"), "no finished seed"),
+    (lambda t: (_sweep_folder(t, "c", {7: 0.5}), t / "b"), "no finished seed in common"),
+])
+def test_bad_folders_are_clear_errors(tmp_path, make, message):
+    _sweep_folder(tmp_path, "b", B)
+    a, b = make(tmp_path)
+    with pytest.raises(ControlBasisError, match=message):
+        compare.compare_sweeps(a, b)
+
+
+def test_unmatched_pattern_and_unfinished_seed_are_errors(tmp_path):
+    a, b = _sweep_folder(tmp_path, "a", A), _sweep_folder(tmp_path, "b", B)
+    with pytest.raises(ControlBasisError, match=r"no figure matching \*mu0\* is in both .*\(none in"):
+        compare.compare_sweeps(a, b, ["*mu0*"])
+    with pytest.raises(ControlBasisError, match="seed 5 is not finished there"):
+        compare.compare_sweeps(a, b, seeds=[4, 5])
+
+
+def test_seed_ranges_round_trip_through_parse_seeds():
+    for seeds in ([0, 1, 2, 5], [3], [0, 2, 4, 5, 6, 9]):
+        assert sweep.parse_seeds(compare._seed_ranges(seeds)) == seeds
+
+
+def test_command_line_compares_two_real_sweeps(reduced_native, tmp_path, capsys):
+    """Two sweeps of the native schedule, one with more evaluation trials: the command
+    names the changed setting and writes the JSON and the figure."""
+    for name, evaluation in (("small", 4), ("large", 6)):
+        sweep.run_sweep(load_schedule(reduced_native(evaluation)), [0, 1], tmp_path / name,
+                        ExecutorConfig("serial"), progress=False)
+    saved = tmp_path / "cmp" / "small_vs_large.json"
+    assert main(["compare", str(tmp_path / "small"), str(tmp_path / "large"), "--save", str(saved)]) == 0
+    out = capsys.readouterr().out
+    assert "trials.evaluation: 4 | 6" in out and "evaluation.native.frac_above_0_7" in out
+    result = json.loads(saved.read_text())
+    assert result["format"] == compare.COMPARE_FORMAT and result["seeds"] == [0, 1]
+    assert saved.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["compare", str(tmp_path / "small"), str(tmp_path / "nowhere")]) == 2
+    assert "no such sweep folder" in capsys.readouterr().err
