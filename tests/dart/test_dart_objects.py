@@ -73,6 +73,32 @@ def test_triangles_have_no_slivers():
         np.testing.assert_allclose(poly.mean(axis=0), 0.0, atol=1e-12)
 
 
+def test_triangle_kinds():
+    """"any" is the family's own stream; the other kinds fix the cross-section only."""
+    def draw(kind, n=200):
+        rng = np.random.default_rng(3)
+        return [sample_object("triangular_prism", rng, triangles=kind) for _ in range(n)]
+
+    default = [sample_object("triangular_prism", rng) for rng in [np.random.default_rng(3)] for _ in range(200)]
+    assert [o.dimensions for o in draw("any")] == [o.dimensions for o in default]
+    assert 0.15 < np.mean([o.symmetry_order == 3 for o in default]) < 0.35
+    equilateral, irregular = draw("equilateral"), draw("irregular")
+    assert {o.symmetry_order for o in equilateral} == {3} and {o.symmetry_order for o in irregular} == {1}
+    for o in equilateral:
+        edges = [o.dimensions[k] for k in ("side_a", "side_b", "side_c")]
+        np.testing.assert_allclose(edges, edges[0], rtol=1e-12)
+    # The size (height, circumradius) comes from the same draws whatever the kind.
+    def circumradius(o):
+        a, b, c = (o.dimensions[k] for k in ("side_a", "side_b", "side_c"))
+        return a * b * c / (4.0 * abs(_polygon_area(o.polygon)))
+
+    first = [d[0] for d in (default, equilateral, irregular)]
+    assert len({o.height for o in first}) == 1
+    np.testing.assert_allclose([circumradius(o) for o in first], circumradius(first[0]), rtol=1e-9)
+    with pytest.raises(GraspError, match="did you mean 'equilateral'"):
+        sample_object("triangular_prism", np.random.default_rng(0), triangles="equilateal")
+
+
 def test_unknown_family_and_ground_truth_is_frozen(tmp_path):
     with pytest.raises(GraspError, match="did you mean 'cylinder'"):
         sample_object("cylindre", np.random.default_rng(0))

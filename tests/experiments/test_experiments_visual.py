@@ -87,6 +87,9 @@ def test_objects_are_new_shapes_or_poses_of_a_fixed_pool():
     shapes = [tuple(np.round(o.polygon.ravel(), 9)) for o in pooled]
     assert len(set(shapes)) == 2 and shapes[0] == shapes[2] == shapes[4] and shapes[1] == shapes[3] == shapes[5]
     assert len({round(o.yaw, 9) for o in pooled}) == 6  # every object in its own pose
+    for shapes in (0, 1):
+        kinds = [visual_data.visual_object(0, "triangular_prism", shapes, "p", i, "equilateral") for i in range(4)]
+        assert {o.symmetry_order for o in kinds} == {3}
 
 
 def test_smoothing_pools_equivalent_orientations():
@@ -132,6 +135,9 @@ def test_data_is_labelled_cached_and_loaded_not_recomputed(tmp_path, monkeypatch
     assert tiny_settings(str(tmp_path / "here"), candidates=6).key() != settings.key()
     free = dataclasses.replace(settings, control=ControllerParams(planar=False))
     assert free.key() != settings.key()  # labels found with the other probe geometry
+    assert tiny_settings(str(tmp_path / "here"), triangles="equilateral").key() != settings.key()
+    # The default triangles keep the key data sets had before the option existed.
+    assert "triangles" not in settings.describe()["data"]
 
 
 def test_default_cache_folder_is_the_environment_variable(cache):

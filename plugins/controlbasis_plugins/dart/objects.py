@@ -133,9 +133,15 @@ def _pose(yaw: float, x: float, y: float, z: float) -> np.ndarray:
     return pose
 
 
-def _triangle(rng: np.random.Generator) -> tuple[np.ndarray, int]:
+TRIANGLE_KINDS = ("any", "equilateral", "irregular")
+
+
+def _triangle(rng: np.random.Generator, kind: str = "any") -> tuple[np.ndarray, int]:
     radius = rng.uniform(*TRIANGLE_CIRCUMRADIUS_RANGE)
-    if rng.random() < EQUILATERAL_PROBABILITY:
+    equilateral = rng.random() < EQUILATERAL_PROBABILITY  # drawn for every kind: "any" keeps its stream
+    if kind != "any":
+        equilateral = kind == "equilateral"
+    if equilateral:
         angles, order = np.full(3, math.pi / 3.0), 3
     else:
         spare = math.pi - 3.0 * TRIANGLE_MIN_ANGLE
@@ -146,11 +152,17 @@ def _triangle(rng: np.random.Generator) -> tuple[np.ndarray, int]:
     return corners - corners.mean(axis=0), order
 
 
-def sample_object(family: str, rng: np.random.Generator) -> ObjectSpec:
+def sample_object(family: str, rng: np.random.Generator, *, triangles: str = "any") -> ObjectSpec:
     """A random object of *family*: random size, aspect ratio or triangle, yaw in [0, 2 pi)
-    and position jitter on the table, all drawn from *rng*."""
+    and position jitter on the table, all drawn from *rng*.
+
+    *triangles* restricts a triangular prism's cross-section: ``"any"`` (a quarter of them
+    equilateral, the rest with random corners of at least 25 degrees), ``"equilateral"``
+    or ``"irregular"``; the size is drawn as for ``"any"``."""
     if family not in FAMILIES:
         raise GraspError(unknown_name("object family", family, FAMILIES))
+    if triangles not in TRIANGLE_KINDS:
+        raise GraspError(unknown_name("triangle kind", triangles, TRIANGLE_KINDS))
     height = rng.uniform(*HEIGHT_RANGE)
     if family == "cylinder":
         dims = {"radius": rng.uniform(*CYLINDER_RADIUS_RANGE)}
@@ -167,7 +179,7 @@ def sample_object(family: str, rng: np.random.Generator) -> ObjectSpec:
         polygon = np.array([[-length, -width], [length, -width], [length, width], [-length, width]]) / 2.0
         order = 4 if width == length else 2
     else:
-        polygon, order = _triangle(rng)
+        polygon, order = _triangle(rng, triangles)
         edges = np.linalg.norm(np.roll(polygon, -1, axis=0) - polygon, axis=1)
         dims = {"side_a": edges[0], "side_b": edges[1], "side_c": edges[2]}
     dims["height"] = height

@@ -251,7 +251,8 @@ def run(context: RunContext) -> dict:
     started = time.perf_counter()
     camera = params.camera.camera()
     trial_setups = grasp_setups(context.seed, schedule.trials.evaluation, params.grasp_families)
-    objects = [visual_object(context.seed, s.family, params.data.shapes_per_family, s.phase, s.index)
+    objects = [visual_object(context.seed, s.family, params.data.shapes_per_family, s.phase, s.index,
+                             params.data.triangles)
                for s in trial_setups]
     oracles = [None] * len(objects)
     if params.oracle:

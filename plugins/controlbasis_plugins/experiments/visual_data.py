@@ -107,6 +107,11 @@ class DataModel(_Strict):
         description="0: every object a new random shape; N: N shapes per family, drawn once per seed, "
                     "each object one of them in a random pose (the paper's setting: 1)",
     )
+    triangles: Literal["any", "equilateral", "irregular"] = Field(
+        default="any",
+        description="triangular prisms' cross-sections: 'any' (a quarter equilateral), 'equilateral' "
+                    "(as the paper's Fig. 16 triangle, which its three-fingered controller grasped well) or 'irregular'",
+    )
     candidates: int = Field(default=24, ge=2, description="hand orientations tried per grasp type")
     probe_cost: float = Field(default=0.3, ge=0, description="utility lost per timeout's worth of probes")
     smoothing_deg: float = Field(default=10.0, gt=0)
@@ -129,7 +134,9 @@ class DataSettings:
         return hashlib.sha256(json.dumps(self.describe(), sort_keys=True).encode()).hexdigest()[:24]
 
     def describe(self) -> dict[str, Any]:
-        data = self.data.model_dump(mode="json", exclude={"cache_dir"})
+        # "any" triangles are what every data set was before the option: their key stays.
+        exclude = {"cache_dir"} | ({"triangles"} if self.data.triangles == "any" else set())
+        data = self.data.model_dump(mode="json", exclude=exclude)
         return {
             "version": DATA_VERSION,
             "seed": self.seed,
@@ -218,17 +225,19 @@ def object_image(obj, camera, rng: np.random.Generator) -> np.ndarray:
     return render(camera, [Mesh(*obj.mesh())], rng)
 
 
-def visual_object(seed: int, family: str, shapes_per_family: int, phase: str, index: int):
+def visual_object(seed: int, family: str, shapes_per_family: int, phase: str, index: int,
+                  triangles: str = "any"):
     """Object *index* of *phase*: a new random shape (``shapes_per_family = 0``), or shape
-    ``index % shapes_per_family`` of the family's pool in a random pose. With 0 this is the
-    object :func:`~.trials.begin_trial` samples for a setup of that phase and index."""
+    ``index % shapes_per_family`` of the family's pool in a random pose; triangles of the
+    kind *triangles* (:func:`~..dart.objects.sample_object`). With 0 and ``"any"`` this is
+    the object :func:`~.trials.begin_trial` samples for a setup of that phase and index."""
     from ..dart.objects import in_new_pose, sample_object
 
     rng = trial_rng(seed, phase, index)
     if shapes_per_family == 0:
-        return sample_object(family, rng)
-    shape = sample_object(family, trial_rng(seed, f"visual-shapes/{family}", index % shapes_per_family))
-    return in_new_pose(shape, rng)
+        return sample_object(family, rng, triangles=triangles)
+    pool_rng = trial_rng(seed, f"visual-shapes/{family}", index % shapes_per_family)
+    return in_new_pose(sample_object(family, pool_rng, triangles=triangles), rng)
 
 
 def grasp_candidates(settings: DataSettings, obj, phase: str, index: int) -> dict[str, Any]:
@@ -264,7 +273,7 @@ def label_object(task: tuple) -> dict[str, Any]:
 
     settings, family, index = task
     phase = f"visual-data/{family}"
-    obj = visual_object(settings.seed, family, settings.data.shapes_per_family, phase, index)
+    obj = visual_object(settings.seed, family, settings.data.shapes_per_family, phase, index, settings.data.triangles)
     camera = settings.camera.camera()
     image = object_image(obj, camera, trial_rng(settings.seed, phase + "/image", index))
     found = grasp_candidates(settings, obj, phase, index)
