@@ -261,3 +261,51 @@ def test_mixtures_are_refit_on_the_cases_their_feature_is_consulted_in(monkeypat
     plain.cases = learner.cases
     plain._fit("three", learner_module._Model(model.feature, presence=presence.tolist(), orientation=[0.0] * 30))
     assert len(calls) == 1
+
+
+def _two_family_learner(k: int) -> VisualContextLearner:
+    """Four stored cases: two rectangle-like (two fingers better), two triangle-like
+    (three better), and one feature per set whose presences tell them apart."""
+    from controlbasis_plugins.vision.learner import _Model
+
+    learner = VisualContextLearner(np.random.default_rng(0), LearnerParams(type_neighbours=k))
+    image = render_shape("rectangle", 0.0, np.random.default_rng(1))
+    good_two, good_three = {"two": 0.1, "three": 0.5}, {"two": 0.6, "three": 0.2}
+    learner.cases = [Case(image, 0.0, g, m, 2) for g, m in
+                     (("two", good_two), ("two", good_two), ("three", good_three), ("three", good_three))]
+    learner.sets = {"two": {"a": _Model(None, presence=[0.9, 0.8, 0.6, 0.7])},
+                    "three": {"b": _Model(None, presence=[0.2, 0.3, 0.9, 0.8])}}
+    return learner
+
+
+def test_neighbour_mu0_is_the_mean_over_the_nearest_cases():
+    learner = _two_family_learner(2)
+    assert learner._neighbour_mu0(np.array([0.85, 0.25])) == pytest.approx({"two": 0.1, "three": 0.5})
+    assert learner._neighbour_mu0(np.array([0.65, 0.85])) == pytest.approx({"two": 0.6, "three": 0.2})
+    learner = _two_family_learner(4)
+    assert learner._neighbour_mu0(np.array([0.85, 0.25])) == pytest.approx({"two": 0.35, "three": 0.35})
+
+
+@pytest.mark.parametrize(("k", "chosen", "expected"), [(0, "three", 0.3), (2, "two", 0.1)])
+def test_type_choice_for_an_image_like_the_stored_ones(monkeypatch, k, chosen, expected):
+    """Both sets recommend on a rectangle-like image. The per-feature statistic (k = 0)
+    pools every case the feature fires on and prefers three fingers; the neighbours
+    (k = 2) are the rectangle-like cases, where two fingers did better."""
+    from controlbasis_plugins.vision.learner import Recommendation
+
+    learner = _two_family_learner(k)
+    presence = {"two": 0.85, "three": 0.25}
+    pooled = {"two": 0.35, "three": 0.3}  # what _expected_mu0 would say of these two features
+    fid = {"two": "a", "three": "b"}
+    monkeypatch.setattr(learner, "measure", lambda image: None)
+    monkeypatch.setattr(learner, "_evaluate", lambda g, r: ([fid[g]], np.array([presence[g]]), np.array([0.0])))
+    monkeypatch.setattr(learner, "_recommend", lambda g, ids, p, t: Recommendation(0.0, g, ids[0], pooled[g], float(p[0]), 0.5))
+    rec = learner.recommend(np.zeros((8, 8)))
+    assert rec.grasp_type == chosen and rec.expected_mu0 == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, True, "3"])
+def test_type_neighbours_must_be_a_non_negative_integer(bad):
+    with pytest.raises(ModelError, match="type_neighbours must be an integer >= 0"):
+        LearnerParams(type_neighbours=bad)
+    assert LearnerParams.from_json(LearnerParams(type_neighbours=7).to_json()).type_neighbours == 7

@@ -21,7 +21,7 @@ import hashlib
 import math
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -134,11 +134,21 @@ class LearnerParams:
     # own grasp type (it can only be consulted on those); "shared": over the last
     # prune_every cases of either type.
     prune_clock: str = "shared"
+    # How recommend() estimates each grasp type's expected mu0 when both sets recommend.
+    # 0: the mean mu0 of the stored cases on which the recommending feature is present (the
+    # paper's statistic of a feature); k > 0: the mean of that grasp type's mu0 over the k
+    # stored cases whose presences of all current features (both sets) are nearest to the
+    # image's, the expectation for an image like this one rather than for any image the
+    # feature fires on.
+    type_neighbours: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "sigmas", tuple(float(s) for s in self.sigmas))
         if self.prune_clock not in ("shared", "per_type"):
             raise ModelError(f"learner parameter prune_clock must be 'shared' or 'per_type', got {self.prune_clock!r}")
+        k = self.type_neighbours
+        if isinstance(k, bool) or not isinstance(k, int) or k < 0:
+            raise ModelError(f"learner parameter type_neighbours must be an integer >= 0, got {k!r}")
         positive = ("n_salient", "k_max", "restarts", "em_max_iter", "min_support", "max_order",
                     "prune_every", "max_features", "error_threshold_deg", "max_part_distance")
         for name in positive:
@@ -208,13 +218,19 @@ class VisualContextLearner:
         return {fid: m.feature for fid, m in self._set(grasp_type).items()}
 
     def recommend(self, image: np.ndarray) -> Recommendation | None:
-        """The better of the two grasp types' recommendations (lower expected mu0; unknown
-        mu0 counts as worst, ties go to the larger KSD), or ``None`` when no feature
-        qualifies in either set (the caller falls back to its native controller)."""
+        """The better of the two grasp types' recommendations (lower expected mu0, estimated
+        as ``params.type_neighbours`` says; unknown mu0 counts as worst, ties go to the
+        larger KSD), or ``None`` when no feature qualifies in either set (the caller falls
+        back to its native controller)."""
         responses = self.measure(image)
-        options = [r for g in GRASP_TYPES if (r := self._recommend(g, *self._evaluate(g, responses)))]
+        evaluated = {g: self._evaluate(g, responses) for g in GRASP_TYPES}
+        options = [r for g in GRASP_TYPES if (r := self._recommend(g, *evaluated[g]))]
         if not options:
             return None
+        if len(options) > 1 and self.params.type_neighbours:
+            presence = np.concatenate([evaluated[g][1] for g in GRASP_TYPES])
+            expected = self._neighbour_mu0(presence)
+            options = [replace(r, expected_mu0=expected[r.grasp_type]) for r in options]
         return min(options, key=lambda r: (_mu0_key(r.expected_mu0), -r.ksd))
 
     def recommend_for(self, image: np.ndarray, grasp_type: str) -> Recommendation | None:
@@ -327,6 +343,18 @@ class VisualContextLearner:
             if g in case.mu0 and p > 0 and p >= model.threshold
         ]
         return float(np.mean(values)) if values else float("nan")
+
+    def _neighbour_mu0(self, presence: np.ndarray) -> dict[str, float]:
+        """Mean mu0 of each grasp type over the ``type_neighbours`` stored cases nearest
+        (Euclidean) to *presence*, the image's presences of every feature in set order."""
+        stored = np.array([m.presence for g in GRASP_TYPES for m in self.sets[g].values()]).T
+        distance = np.linalg.norm(stored - presence, axis=1)
+        nearest = np.argsort(distance, kind="stable")[: self.params.type_neighbours]
+        out = {}
+        for g in GRASP_TYPES:
+            values = [self.cases[j].mu0[g] for j in nearest if g in self.cases[j].mu0]
+            out[g] = float(np.mean(values)) if values else float("nan")
+        return out
 
     def _error_deg(self, rec: Recommendation | None, case: Case) -> float | None:
         if rec is None:
