@@ -311,3 +311,17 @@ def test_full_visual_experiment_primes_grasps(tmp_path):
     assert rect["visual"] <= 0.6 * rect["native_two"], rect
     # Each object's own best labelled grasp beats both natives' scores on both families.
     assert all(reach["score_at_least_best_native"] for reach in summary["oracle_targets"].values())
+
+
+def test_the_schedule_learner_table_reaches_every_learner_parameter():
+    """A new LearnerParams field is either settable from [parameters.learner] or left out
+    here on purpose (memory and geometry limits of feature generation)."""
+    import pydantic
+    from controlbasis_plugins.vision.learner import LearnerParams
+
+    left_out = set(LearnerParams.__dataclass_fields__) - set(visual.LearnerModel.model_fields)
+    assert left_out == {"cache_images", "min_part_distance", "max_part_distance"}
+    params = visual.LearnerModel(type_neighbours=3, prune_clock="per_type").params()
+    assert (params.type_neighbours, params.prune_clock) == (3, "per_type")
+    with pytest.raises(pydantic.ValidationError):
+        visual.LearnerModel(type_neighbours=-1)

@@ -82,6 +82,11 @@ class LearnerModel(_Strict):
     symmetric_offsets: bool = Field(default=True, description="fit offsets modulo each object's symmetry")
     fit_on_consulted: bool = Field(default=True, description="refit each mixture on the cases its feature is consulted in")
     prune_clock: Literal["shared", "per_type"] = "shared"
+    type_neighbours: int = Field(
+        default=0, ge=0,
+        description="0: a grasp type's expected mu0 is its recommending feature's statistic; k: the mean over "
+                    "the k stored cases nearest in all features' presences",
+    )
 
     def params(self):
         from ..vision.learner import LearnerParams
