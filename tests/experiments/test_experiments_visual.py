@@ -293,10 +293,9 @@ def test_unknown_family_in_parameters_is_a_schedule_error(tmp_path):
 
 @pytest.mark.slow
 def test_full_visual_experiment_primes_grasps(tmp_path):
-    """The full run (seed 0): vision beats both natives' scores on both families and removes
-    the rectangles' long trials; its figures go in the closing note. On this seed it takes 4
-    probes on rectangles against native's 7, not quite half; on triangles the probe findings
-    are out of reach even of the oracle (README)."""
+    """The full run with the paper's objects (seed 0): vision meets all three Fig. 16
+    findings on both families, as a perfect recommendation does; its figures go in the
+    closing note."""
     from pathlib import Path
 
     from experiment_runs import run
@@ -305,12 +304,50 @@ def test_full_visual_experiment_primes_grasps(tmp_path):
     assert summary["data"]["per_family"] == {"cylinder": 6, "rectangular_prism": 60, "triangular_prism": 60}
     assert summary["data"]["candidates"] == 48
     for family in PRISMS:
+        assert all(summary["targets"][family].values()), (family, summary["targets"][family])
+        assert all(summary["oracle_targets"][family].values()), (family, summary["oracle_targets"][family])
+    # The paper's other finding: far more grasps that take a single probe.
+    for family in PRISMS:
+        cells = {c: summary["grasping"][c]["per_family"][family]["frac_single_probe"] for c in ("native_two", "native_three", "visual")}
+        assert cells["visual"] >= 3 * max(cells["native_two"], cells["native_three"], 0.02), (family, cells)
+
+
+@pytest.mark.slow
+def test_full_visual_experiment_on_new_shapes(tmp_path):
+    """The variant with a new random shape in every image (seed 0): vision beats both
+    natives' scores on both families and removes the rectangles' long trials; on triangles
+    the probe findings are out of reach even of the oracle (README)."""
+    from pathlib import Path
+
+    from experiment_runs import run
+
+    summary = run(Path(__file__).parents[2] / "schedules" / "visual_context_shapes.toml", tmp_path / "shapes")
+    for family in PRISMS:
         assert summary["targets"][family]["score_at_least_best_native"], family
     assert summary["targets"]["rectangular_prism"]["long_trials_nearly_gone"]
     rect = {c: summary["grasping"][c]["per_family"]["rectangular_prism"]["median_probes"] for c in ("native_two", "visual")}
     assert rect["visual"] <= 0.6 * rect["native_two"], rect
     # Each object's own best labelled grasp beats both natives' scores on both families.
     assert all(reach["score_at_least_best_native"] for reach in summary["oracle_targets"].values())
+
+
+def test_the_paper_protocol_schedule_differs_from_the_shapes_one_only_in_its_objects():
+    from pathlib import Path
+
+    from controlbasis import load_schedule
+
+    schedules = Path(__file__).parents[2] / "schedules"
+    paper, shapes = (load_schedule(schedules / f"{name}.toml").model_dump()
+                     for name in ("visual_context", "visual_context_shapes"))
+    data = paper["parameters"]["data"]
+    assert (data["shapes_per_family"], data["triangles"]) == (1, "equilateral")
+    assert shapes["parameters"]["data"]["shapes_per_family"] == 0 and "triangles" not in shapes["parameters"]["data"]
+    for s in (paper, shapes):
+        for key in ("name", "description", "source"):
+            s.pop(key, None)
+        s["parameters"]["data"].pop("triangles", None)
+        del s["parameters"]["data"]["shapes_per_family"]
+    assert paper == shapes
 
 
 def test_the_schedule_learner_table_reaches_every_learner_parameter():
