@@ -89,7 +89,8 @@ class Recommendation:
     theta_h: float
     grasp_type: str
     feature_id: str
-    expected_mu0: float  # mean mu0 of the cases where the feature was consultable; nan if none
+    expected_mu0: float  # mean mu0 of the cases where the feature was consultable, or of the
+    # nearest cases (LearnerParams.type_neighbours) when recommend() chose between types; nan if none
     presence: float
     ksd: float
 
