@@ -120,3 +120,49 @@ def test_the_long_schedule_is_the_haptic_one_with_more_trials_and_finer_categori
             s.pop(key, None)
         del s["trials"]["training"], s["learning"]["temperature_decay"], s["parameters"]["membership_hazard"]
     assert long == base
+
+
+def test_a_replayed_model_epoch_backs_up_its_terminal_value_then_the_start():
+    from controlbasis.learning.qlearning import BoltzmannSchedule, QLearner
+    from controlbasis_plugins.experiments.policy import START, TERMINATE, HapticPolicyRunner
+    from controlbasis_plugins.haptic.membership import MembershipEstimator
+    from controlbasis_plugins.haptic.models import DynamicModel, phase_observations
+
+    fast = DynamicModel("grasp(T,1)", K=0.5, eps0=0.2, sigma2=1e-4, domain=(0.15, 1.6), n_points=20)
+    slow = DynamicModel("grasp(T,1)", K=0.1, eps0=0.6, sigma2=1e-4, domain=(0.55, 1.6), n_points=20)
+    eps = [1.2]
+    for _ in range(12):
+        eps.append(eps[-1] - 0.5 * (eps[-1] - 0.2))
+    runner = HapticPolicyRunner.__new__(HapticPolicyRunner)  # replay needs only labels and estimators
+    runner.labels = {"grasp(T,1)": ("T", "1"), "grasp(T,2)": ("T", "2")}
+    runner.estimators = {"grasp(T,1)": MembershipEstimator([fast, slow], 0.5)}
+    learner = QLearner(0.01, 1.0, BoltzmannSchedule(0.5), sample_average=True)
+
+    runner.replay(learner, "grasp(T,1)", phase_observations(eps), "converged", 0.8)
+    converged = ("grasp(T,1)", (0,), "converged")
+    assert learner.q(converged, TERMINATE) == pytest.approx(0.8)
+    assert learner.q(START, "grasp(T,1)") == pytest.approx(0.8)  # bootstrapped on the terminal value
+    runner.replay(learner, "grasp(T,1)", phase_observations(eps), "timeout", 0.2)  # the budget ended: terminal
+    assert learner.q(START, "grasp(T,1)") == pytest.approx(0.5)
+    runner.replay(learner, "grasp(T,1)", [], "failed", 0.0)  # the fingers could not be placed
+    assert learner.q(("grasp(T,1)", (), "failed"), TERMINATE) == 0.0
+    assert learner.visits[canonical(START)] == {canonical("grasp(T,1)"): 3}
+
+
+def test_the_model_epochs_are_the_learners_first_experience_when_replayed(reduce, tmp_path):
+    path = reduce("haptic_grasp", **TINY)
+    path.write_text(path.read_text().replace("haptic_stop_trials = ", "replay_model_epochs = true\nhaptic_stop_trials = "))
+    summary = run(path, tmp_path / "run")
+    epochs = json.loads((tmp_path / "run" / "models_run.json").read_text())["epochs"]
+    assert len(epochs) == summary["models"]["datasets"] == 2 * 4 * 3
+    # Interleaved: no family or controller comes in one block.
+    assert [e["family"] for e in epochs[:3]] == ["cylinder"] * 3 and epochs[0]["controller"] != epochs[1]["controller"]
+    learner = json.loads((tmp_path / "run" / "checkpoint.json").read_text())["learner"]
+    # Every trial and every replayed epoch updates one action of the start state once.
+    assert sum(learner["visits"][canonical(("start",))].values()) == 60 + len(epochs)
+
+
+def canonical(value):
+    from controlbasis.learning.qlearning import canonical_key
+
+    return canonical_key(value)

@@ -192,3 +192,51 @@ def test_polynomial_steps_are_n_to_the_minus_exponent_down_to_alpha():
     for bad in (0.5, 1.2):
         with pytest.raises(ValueError, match="step_exponent"):
             QLearner(0.3, 1.0, BoltzmannSchedule(1.0), sample_average=True, step_exponent=bad)
+
+
+def episode_of(learner, start, rng, trial):
+    """One chain episode as update_episode's transitions."""
+    transitions, state = [], start
+    for _ in range(50):
+        action = learner.choose(state, ACTIONS, rng, trial)
+        nxt, reward, done = step(state, action)
+        transitions.append((state, action, reward, nxt, ACTIONS, done))
+        if done:
+            return transitions
+        state = nxt
+    raise AssertionError("the chain episode did not end")
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_q_lambda_learns_the_optimal_policy_of_the_chain(seed):
+    learner = QLearner(0.2, GAMMA, BoltzmannSchedule(t0=0.5, t_min=0.02, decay=0.995), trace_decay=0.8)
+    rng = np.random.default_rng(seed)
+    for trial in range(1500):
+        learner.update_episode(episode_of(learner, int(rng.integers(5)), rng, trial))
+    assert {s: learner.greedy(s, ACTIONS) for s in range(5)} == OPTIMAL
+    np.testing.assert_allclose([learner.value(s, ACTIONS) for s in range(5)], optimal_q().max(axis=1), atol=0.03)
+
+
+def test_q_lambda_targets_are_lambda_returns_cut_after_exploration():
+    def learner(trace):
+        q = QLearner(1.0, 0.5, BoltzmannSchedule(0.5), trace_decay=trace)
+        q.table = {canonical_key(1): {'"left"': 0.2, '"right"': 0.6}, canonical_key(2): {'"right"': 0.4}}
+        return q
+
+    greedy = [(0, "right", 0.0, 1, ACTIONS, False), (1, "right", 0.0, 2, ACTIONS, False), (2, "right", 1.0, None, [], True)]
+    q = learner(1.0)
+    q.update_episode(greedy)
+    # lambda = 1 and greedy actions: the discounted return, 0.5^2 * 1.0, from the first state.
+    assert (q.q(0, "right"), q.q(1, "right"), q.q(2, "right")) == (0.25, 0.5, 1.0)
+    q = learner(0.0)
+    q.update_episode(greedy)
+    # lambda = 0: one-step targets from the values before the episode.
+    assert (q.q(0, "right"), q.q(1, "right"), q.q(2, "right")) == (0.5 * 0.6, 0.5 * 0.4, 1.0)
+    exploring = [(0, "right", 0.0, 1, ACTIONS, False), (1, "left", 0.0, 0, ACTIONS, False), (0, "left", 0.8, None, [], True)]
+    q = learner(1.0)
+    q.update_episode(exploring)
+    # "left" in state 1 was not greedy (0.2 < 0.6): the first target bootstraps on max Q(1) instead.
+    assert q.q(0, "right") == 0.5 * 0.6 and q.q(1, "left") == 0.5 * 0.8
+    with pytest.raises(ValueError, match="terminal"):
+        q.update_episode(exploring[:2])
+    assert QLearner.from_json(json.loads(json.dumps(learner(0.7).to_json()))).trace_decay == 0.7

@@ -68,6 +68,10 @@ class QLearner:
     later ones track with step ``alpha``; an exponent in (1/2, 1) is the polynomial rate of
     Even-Dar and Mansour (2003), which forgets early targets faster than ``1/n`` yet
     averages many more than a constant step (``alpha`` is then its floor).
+
+    ``trace_decay`` (lambda) is for :meth:`update_episode`, Watkins's Q(lambda): 0 gives the
+    one-step backups of :meth:`update`, 1 backs the return of a greedy continuation up
+    whole.
     """
 
     def __init__(
@@ -78,11 +82,14 @@ class QLearner:
         initial_q: float = 0.0,
         sample_average: bool = False,
         step_exponent: float = 1.0,
+        trace_decay: float = 0.0,
     ) -> None:
-        if not (0 < alpha <= 1 and 0 <= gamma <= 1 and math.isfinite(initial_q) and 0.5 < step_exponent <= 1):
+        if not (0 < alpha <= 1 and 0 <= gamma <= 1 and math.isfinite(initial_q) and 0.5 < step_exponent <= 1
+                and 0 <= trace_decay <= 1):
             raise ValueError(
-                f"need 0 < alpha <= 1, 0 <= gamma <= 1, finite initial_q, 1/2 < step_exponent <= 1; "
-                f"got alpha={alpha!r}, gamma={gamma!r}, initial_q={initial_q!r}, step_exponent={step_exponent!r}"
+                f"need 0 < alpha <= 1, 0 <= gamma <= 1, finite initial_q, 1/2 < step_exponent <= 1, "
+                f"0 <= trace_decay <= 1; got alpha={alpha!r}, gamma={gamma!r}, initial_q={initial_q!r}, "
+                f"step_exponent={step_exponent!r}, trace_decay={trace_decay!r}"
             )
         self.alpha = float(alpha)
         self.gamma = float(gamma)
@@ -90,6 +97,7 @@ class QLearner:
         self.initial_q = float(initial_q)
         self.sample_average = bool(sample_average)
         self.step_exponent = float(step_exponent)
+        self.trace_decay = float(trace_decay)
         self.table: dict[str, dict[str, float]] = {}
         self.visits: dict[str, dict[str, int]] = {}
 
@@ -156,6 +164,35 @@ class QLearner:
         if not terminal:
             next_q = self.q_values(next_state, self._nonempty(next_actions))
             target += self.gamma * float(next_q.max())
+        return self._step(state, action, target)
+
+    def update_episode(self, transitions: Sequence[tuple]) -> list[float]:
+        """Watkins's Q(lambda) over one finished episode, offline.
+
+        *transitions* are :meth:`update`'s arguments ``(state, action, reward, next_state,
+        next_actions, terminal)`` in the order they happened, the last one terminal. Every
+        target is the lambda-return computed from the values before the episode's updates:
+        ``G_t = r + gamma ((1 - lambda) max_a Q(s', a) + lambda G_{t+1})`` while the next
+        action was greedy, ``r + gamma max_a Q(s', a)`` after an exploratory one (the trace
+        is cut). Returns the temporal-difference errors, in order."""
+        transitions = list(transitions)
+        if not transitions or not transitions[-1][5]:
+            raise ValueError("an episode's last transition must be terminal")
+        targets: list[float] = [0.0] * len(transitions)
+        following = 0.0
+        for t in range(len(transitions) - 1, -1, -1):
+            state, action, reward, next_state, next_actions, terminal = transitions[t]
+            target = float(reward)
+            if not terminal:
+                next_q = self.q_values(next_state, self._nonempty(next_actions))
+                best = float(next_q.max())
+                greedy = self.q(next_state, transitions[t + 1][1]) >= best
+                lam = self.trace_decay if greedy else 0.0
+                target += self.gamma * ((1.0 - lam) * best + lam * following)
+            targets[t] = following = target
+        return [self._step(s, a, g) for (s, a, *_), g in zip(transitions, targets)]
+
+    def _step(self, state: Hashable, action: Hashable, target: float) -> float:
         s, a = canonical_key(state), canonical_key(action)
         current = self.table.get(s, {}).get(a, self.initial_q)
         error = target - current
@@ -181,6 +218,7 @@ class QLearner:
             "initial_q": self.initial_q,
             "sample_average": self.sample_average,
             "step_exponent": self.step_exponent,
+            "trace_decay": self.trace_decay,
             "schedule": dataclasses.asdict(self.schedule),
             "q": {s: dict(row) for s, row in self.table.items()},
             "visits": {s: dict(row) for s, row in self.visits.items()},
@@ -194,7 +232,8 @@ class QLearner:
         try:
             schedule = BoltzmannSchedule(**data["schedule"])
             learner = cls(data["alpha"], data["gamma"], schedule, data["initial_q"],
-                          bool(data.get("sample_average", False)), data.get("step_exponent", 1.0))
+                          bool(data.get("sample_average", False)), data.get("step_exponent", 1.0),
+                          data.get("trace_decay", 0.0))
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelError(f"{where}: bad parameters: {exc}") from None
         for key, kind in (("q", float), ("visits", int)):

@@ -54,6 +54,7 @@ class HapticParameters(_Strict):
     haptic_stop_trials: int = Field(default=400, ge=0, description="training trials of the fixed-order policy that stops on haptic states (0: no such baseline)")
     window: int = Field(default=10, ge=1)
     decide_on_pattern: bool = Field(default=True, description="decision points at membership changes, not only at convergence")
+    replay_model_epochs: bool = Field(default=False, description="the model-building epochs are also the learner's first experience")
 
 
 # --- per-process state (worlds, sessions) ------------------------------------------------
@@ -88,13 +89,13 @@ def model_epoch(task: tuple) -> dict:
     world = world_config.world()
     begin_trial(world, setup)
     run = run_to_convergence(world, labels, control, timeout)
-    return {"observations": run.observations, "probes": run.probes,
+    return {"observations": run.observations, "probes": run.probes, "status": run.status,
             "score": score_of(true_mu0(world, labels, beta))}
 
 
 def build_phase(context: RunContext, basis, families, world_config, params) -> ModelSet:
     path, run_path = context.out / "models.json", context.out / "models_run.json"
-    if context.resume and path.exists() and run_path.exists() and "scores" in read_json(run_path):
+    if context.resume and path.exists() and run_path.exists() and "epochs" in read_json(run_path):
         return ModelSet.load(path)
     schedule = context.schedule
     tasks, keys = [], []
@@ -115,7 +116,12 @@ def build_phase(context: RunContext, basis, families, world_config, params) -> M
         scores[controller][family].append(epoch["score"])
     models = build_models(datasets, params.delta, tags=tags)
     models.save(path)
-    write_json(run_path, {"probes": sum(epoch["probes"] for epoch in runs), "scores": scores})
+    # Interleaved (epoch, family, controller), so that a replay weighs no family more.
+    n_epochs = schedule.trials.model_epochs
+    order = sorted(range(len(runs)), key=lambda i: (i % n_epochs, i // n_epochs % len(families), i // n_epochs))
+    epochs = [{"controller": keys[i][0], "family": keys[i][1], "status": runs[i]["status"], "score": runs[i]["score"],
+               "observations": [list(map(float, o)) for o in runs[i]["observations"]]} for i in order]
+    write_json(run_path, {"probes": sum(epoch["probes"] for epoch in runs), "scores": scores, "epochs": epochs})
     return models
 
 
@@ -127,7 +133,7 @@ def _new_learner(schedule) -> QLearner:
     return QLearner(learning.alpha, learning.gamma,
                     BoltzmannSchedule(learning.temperature_start, learning.temperature_min, learning.temperature_decay),
                     initial_q=learning.initial_q, sample_average=learning.sample_average,
-                    step_exponent=learning.step_exponent)
+                    step_exponent=learning.step_exponent, trace_decay=learning.trace_decay)
 
 
 def train_phase(context: RunContext, runner: HapticPolicyRunner, families, on_trial=None, *,
@@ -135,12 +141,17 @@ def train_phase(context: RunContext, runner: HapticPolicyRunner, families, on_tr
     """Q-learning over ``n`` trials (default ``trials.training``), checkpointed to *path*.
 
     *stop(curve) -> bool*, checked after every trial, may end training early (a learner's
-    stage-end event); ``state["stopped_at"]`` then records the trial count.
+    stage-end event); ``state["stopped_at"]`` then records the trial count. With
+    ``parameters.replay_model_epochs``, the model-building epochs (``models_run.json``,
+    each one controller run from the start) are backed up as episodes before training.
     """
     schedule, params = context.schedule, context.parameters
     n = schedule.trials.training if n is None else n
     path = path or context.out / "checkpoint.json"
     learner = _new_learner(schedule)
+    if params.replay_model_epochs:
+        for epoch in read_json(context.out / "models_run.json")["epochs"]:
+            runner.replay(learner, epoch["controller"], epoch["observations"], epoch["status"], epoch["score"])
     state = {"trial": 0, "curve": [], "families": [], "probes": 0, "transitions": {}}
     resumed = False
     if context.resume and path.exists():

@@ -83,6 +83,17 @@ class HapticPolicyRunner:
                 return actions[0] if state != START and state[2] == "running" else TERMINATE if state != START else actions[0]
             return learner.greedy(state, actions)
 
+        # With a trace (Q(lambda)) the episode is backed up when it ends, else step by step.
+        transitions = [] if learn and learner.trace_decay > 0 else None
+
+        def backup(*transition):
+            if transitions is None:
+                learner.update(*transition)
+                return
+            transitions.append(transition)
+            if transition[-1]:
+                learner.update_episode(transitions)
+
         state, actions = START, self._choices()
         action = first if first is not None and first in actions else choose(state, actions)
         current, controller, estimator, pattern = None, None, None, frozenset()
@@ -122,20 +133,31 @@ class HapticPolicyRunner:
             if world.probes - start >= self.timeout or decisions >= 2 * self.timeout:
                 score = self.score(current)
                 if learn:
-                    learner.update(state, action, score, next_state, [], terminal=True)
+                    backup(state, action, score, next_state, [], True)
                 return Episode(score, world.probes - start, decisions, used, patterns)
             keep = [current] if status is Status.RUNNING else []
             switch = [c for c in self._choices() if c != current]
             next_actions = keep + switch + [TERMINATE]
             if learn:
-                learner.update(state, action, 0.0, next_state, next_actions, terminal=False)
+                backup(state, action, 0.0, next_state, next_actions, False)
             decisions += 1
             state, action = next_state, choose(next_state, next_actions)
             if action == TERMINATE:
                 score = self.score(current)
                 if learn:
-                    learner.update(state, action, score, state, [], terminal=True)
+                    backup(state, action, score, state, [], True)
                 return Episode(score, world.probes - start, decisions, used, patterns)
+
+    def replay(self, learner: QLearner, controller: str, observations, status: str, score: float) -> None:
+        """Back up one episode that ran *controller* alone from the start (a model-building
+        epoch): its last backup first, so the start's target is the terminal value's estimate."""
+        if status == "timeout":
+            learner.update(START, controller, score, None, [], terminal=True)
+            return
+        state = (controller, tuple(sorted(self._final_pattern(controller, observations))), status)
+        learner.update(state, TERMINATE, score, state, [], terminal=True)
+        actions = [c for c in self.labels if c != controller] + [TERMINATE]
+        learner.update(START, controller, 0.0, state, actions, terminal=False)
 
     def _choices(self) -> list[str]:
         return [c for c in self.session.enabled_controllers() if c in self.labels]
