@@ -103,14 +103,16 @@ def test_the_schedules_learning_table_builds_the_learner(reduce):
     assert (learner.gamma, learner.step_exponent) == (0.9, 0.9)
 
 
-def test_the_long_schedule_is_the_haptic_one_with_more_trials_and_finer_categories():
+def test_the_long_schedule_is_the_haptic_one_with_twice_the_trials_and_no_replay():
     from pathlib import Path
 
     from controlbasis import load_schedule
 
     schedules = Path(__file__).parents[2] / "schedules"
     base, long = (load_schedule(schedules / f"{name}.toml").model_dump() for name in ("haptic_grasp", "haptic_grasp_long"))
-    assert (long["trials"]["training"], long["learning"]["temperature_decay"], long["parameters"]["membership_hazard"]) == (3200, 0.999, 0.9)
+    assert (base["trials"]["training"], base["parameters"]["replay_model_epochs"]) == (1600, True)
+    assert (long["trials"]["training"], long["learning"]["temperature_decay"], long["parameters"]["replay_model_epochs"]) == (3200, 0.999, False)
+    assert base["parameters"]["membership_hazard"] == long["parameters"]["membership_hazard"] == 0.9
     # The temperature reaches its floor at the end of training, as in the 1600-trial schedule.
     for s in (base, long):
         assert abs(s["learning"]["temperature_start"] * s["learning"]["temperature_decay"] ** s["trials"]["training"]
@@ -118,7 +120,7 @@ def test_the_long_schedule_is_the_haptic_one_with_more_trials_and_finer_categori
     for s in (base, long):
         for key in ("name", "description", "source"):
             s.pop(key, None)
-        del s["trials"]["training"], s["learning"]["temperature_decay"], s["parameters"]["membership_hazard"]
+        del s["trials"]["training"], s["learning"]["temperature_decay"], s["parameters"]["replay_model_epochs"]
     assert long == base
 
 
@@ -149,10 +151,8 @@ def test_a_replayed_model_epoch_backs_up_its_terminal_value_then_the_start():
     assert learner.visits[canonical(START)] == {canonical("grasp(T,1)"): 3}
 
 
-def test_the_model_epochs_are_the_learners_first_experience_when_replayed(reduce, tmp_path):
-    path = reduce("haptic_grasp", **TINY)
-    path.write_text(path.read_text().replace("haptic_stop_trials = ", "replay_model_epochs = true\nhaptic_stop_trials = "))
-    summary = run(path, tmp_path / "run")
+def test_the_schedules_model_epochs_are_the_learners_first_experience(reduce, tmp_path):
+    summary = run(reduce("haptic_grasp", **TINY), tmp_path / "run")  # replay_model_epochs = true
     epochs = json.loads((tmp_path / "run" / "models_run.json").read_text())["epochs"]
     assert len(epochs) == summary["models"]["datasets"] == 2 * 4 * 3
     # Interleaved: no family or controller comes in one block.

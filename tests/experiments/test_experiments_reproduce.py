@@ -19,7 +19,7 @@ def test_quick_reproduce_writes_the_report_with_its_figures(tmp_path):
     assert result.returncode == 0, result.stderr
     report = (out / "report.md").read_text()
     for row in ("dynamic models retained / data sets | 61 / 420", "native controllers: scores above 0.7 | 56%",
-                "learned policy: scores above 0.7 | 93%", "training trials and finer categories", "orientation prediction", "vision-recommended",
+                "learned policy: scores above 0.7 | 93%", "training trials: above 0.7 (native, best single)", "orientation prediction", "vision-recommended",
                 "Fig. 16 findings a perfect recommendation meets",
                 "compound stage", "Barrett hand: native vs learned", "Magilla reach and grasp"):
         assert row in report, row

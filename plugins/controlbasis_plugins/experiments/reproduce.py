@@ -34,7 +34,7 @@ PARTS = (
     Part("haptic", "haptic_grasp", {"model_epochs": 8, "training": 400, "evaluation": 40},
          "Haptic categories and the learned policy (paper 4.2, 5.1, Figs. 8-10)"),
     Part("haptic_long", "haptic_grasp_long", {"model_epochs": 8, "training": 800, "evaluation": 40},
-         "The learned policy with twice the paper's training trials and finer haptic categories"),
+         "The learned policy with twice the paper's training trials"),
     Part("visual", "visual_context",
          {"evaluation": 20, "parameters": {"data": {"objects": {"cylinder": 2, "rectangular_prism": 10,
                                                                 "triangular_prism": 10}, "candidates": 8}}},
@@ -154,7 +154,7 @@ def results_table(results: dict[str, dict]) -> list[str]:
     long = _get(results, "haptic_long", "summary")
     if long:
         ev = long["evaluation"]
-        rows.append(f"| learned policy with {long['training']['trials']} training trials and finer categories: "
+        rows.append(f"| learned policy with {long['training']['trials']} training trials: "
                     f"above 0.7 (native, best single) | 93% with 1600 | {_pct(ev['learned']['frac_above_0_7'])} "
                     f"({_pct(ev['native']['frac_above_0_7'])}, {_pct(ev['best_single']['frac_above_0_7'])}) |")
     if native:
