@@ -149,9 +149,6 @@ def train_phase(context: RunContext, runner: HapticPolicyRunner, families, on_tr
     n = schedule.trials.training if n is None else n
     path = path or context.out / "checkpoint.json"
     learner = _new_learner(schedule)
-    if params.replay_model_epochs:
-        for epoch in read_json(context.out / "models_run.json")["epochs"]:
-            runner.replay(learner, epoch["controller"], epoch["observations"], epoch["status"], epoch["score"])
     state = {"trial": 0, "curve": [], "families": [], "probes": 0, "transitions": {}}
     resumed = False
     if context.resume and path.exists():
@@ -163,6 +160,9 @@ def train_phase(context: RunContext, runner: HapticPolicyRunner, families, on_tr
             raise ModelError(f"{path}: not a haptic training checkpoint")
         learner = QLearner.from_json(saved["learner"])
         state = saved["state"]
+    elif params.replay_model_epochs:
+        for epoch in read_json(context.out / "models_run.json")["epochs"]:
+            runner.replay(learner, epoch["controller"], epoch["observations"], epoch["status"], epoch["score"])
     if resumed and "stopped_at" in state:
         n = state["trial"]  # the stage had already ended
     trial_setups = setups(context.seed, "train", n, families)
