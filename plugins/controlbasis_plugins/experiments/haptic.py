@@ -98,13 +98,14 @@ def build_phase(context: RunContext, basis, families, world_config, params) -> M
     if context.resume and path.exists() and run_path.exists() and "epochs" in read_json(run_path):
         return ModelSet.load(path)
     schedule = context.schedule
-    tasks, keys = [], []
-    for c in basis:
-        for family in families:
+    tasks, keys, replay_order = [], [], []
+    for ci, c in enumerate(basis):
+        for fi, family in enumerate(families):
             for s in setups(context.seed, f"models/{c.name}/{family}", schedule.trials.model_epochs, families, family):
                 tasks.append((world_config, s, c.labels, params.control.params(), schedule.trials.timeout_probes,
                               params.beta))
                 keys.append((c.name, family))
+                replay_order.append((s.index, fi, ci))
     with progress_bar(len(tasks), "model epochs", context.progress) as bar:
         runs = map_tasks(model_epoch, tasks, context.executor, on_result=lambda i, r: bar.update())
     datasets: dict[str, list[np.ndarray]] = {c.name: [] for c in basis}
@@ -117,8 +118,7 @@ def build_phase(context: RunContext, basis, families, world_config, params) -> M
     models = build_models(datasets, params.delta, tags=tags)
     models.save(path)
     # Interleaved (epoch, family, controller), so that a replay weighs no family more.
-    n_epochs = schedule.trials.model_epochs
-    order = sorted(range(len(runs)), key=lambda i: (i % n_epochs, i // n_epochs % len(families), i // n_epochs))
+    order = sorted(range(len(runs)), key=replay_order.__getitem__)
     epochs = [{"controller": keys[i][0], "family": keys[i][1], "status": runs[i]["status"], "score": runs[i]["score"],
                "observations": [list(map(float, o)) for o in runs[i]["observations"]]} for i in order]
     write_json(run_path, {"probes": sum(epoch["probes"] for epoch in runs), "scores": scores, "epochs": epochs})
