@@ -120,11 +120,14 @@ class Learning(_Strict):
     sample_average: bool = False
     step_exponent: float = Field(default=1.0, gt=0.5, le=1)
     trace_decay: float = Field(default=0.0, ge=0, le=1, description="lambda of Watkins's Q(lambda); 0: one-step Q-learning")
+    double: bool = Field(default=False, description="double Q-learning: two tables, one picks the next action, the other values it")
 
     @model_validator(mode="after")
     def _exponent_needs_sample_average(self) -> "Learning":
         if self.step_exponent != 1.0 and not self.sample_average:
             raise ValueError("step_exponent applies only with sample_average = true")
+        if self.double and self.trace_decay > 0:
+            raise ValueError("double Q-learning has no trace: trace_decay must be 0 with double = true")
         return self
 
 

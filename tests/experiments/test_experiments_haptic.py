@@ -101,6 +101,20 @@ def test_the_schedules_learning_table_builds_the_learner(reduce):
     path.write_text(path.read_text().replace("step_exponent = 0.7", "step_exponent = 0.9").replace("gamma = 1.0", "gamma = 0.9"))
     learner = _new_learner(load_schedule(path))
     assert (learner.gamma, learner.step_exponent) == (0.9, 0.9)
+    path.write_text(path.read_text().replace("gamma = 0.9", "gamma = 0.9\ndouble = false"))
+    assert not _new_learner(load_schedule(path)).double
+    path.write_text(path.read_text().replace("double = false", "double = true"))
+    assert _new_learner(load_schedule(path)).double
+
+
+def test_double_q_learning_with_a_trace_is_a_schedule_error(reduce):
+    from controlbasis import load_schedule
+    from controlbasis.errors import ScheduleError
+
+    path = reduce("haptic_grasp", **TINY)
+    path.write_text(path.read_text().replace("gamma = 1.0", "gamma = 1.0\ndouble = true\ntrace_decay = 0.5"))
+    with pytest.raises(ScheduleError, match="double Q-learning has no trace"):
+        load_schedule(path)
 
 
 def test_the_long_schedule_is_the_haptic_one_with_twice_the_trials_and_no_replay():

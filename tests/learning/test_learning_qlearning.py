@@ -240,3 +240,63 @@ def test_q_lambda_targets_are_lambda_returns_cut_after_exploration():
     with pytest.raises(ValueError, match="terminal"):
         q.update_episode(exploring[:2])
     assert QLearner.from_json(json.loads(json.dumps(learner(0.7).to_json()))).trace_decay == 0.7
+
+
+# --- double Q-learning ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_double_q_learns_the_optimal_policy_of_the_chain(seed):
+    learner = QLearner(0.2, GAMMA, BoltzmannSchedule(t0=0.5, t_min=0.02, decay=0.995), double=True)
+    train(learner, np.random.default_rng(seed), trials=1500)
+    assert {s: learner.greedy(s, ACTIONS) for s in range(5)} == OPTIMAL
+
+
+def test_double_q_alternates_tables_and_values_the_other_tables_choice():
+    learner = QLearner(1.0, 1.0, BoltzmannSchedule(0.5), double=True)
+    learner.update("t", "x", 1.0, None, [], terminal=True)  # first table: Q1(t, x) = 1
+    learner.update("t", "y", 0.4, None, [], terminal=True)  # first table: Q1(t, y) = 0.4
+    learner.update("t", "y", 0.6, None, [], terminal=True)  # second table: Q2(t, y) = 0.6
+    assert (learner.table["\"t\""], learner.twin["\"t\""]) == ({"\"x\"": 1.0, "\"y\"": 0.4}, {"\"y\"": 0.6})
+    assert learner.q("t", "x") == 0.5 and learner.q("t", "y") == 0.5  # the tables' mean
+    # Q1(s, a): Q1 picks x at t, Q2 values it (untried there: initial_q 0).
+    assert learner.update("s", "a", 0.0, "t", ["x", "y"], terminal=False) == 0.0
+    # Q2(s, a): Q2 picks y at t, Q1 values it at 0.4.
+    learner.update("s", "a", 0.0, "t", ["x", "y"], terminal=False)
+    assert learner.twin["\"s\""]["\"a\""] == pytest.approx(0.4)
+    assert learner.visits["\"s\""]["\"a\""] == 2
+
+
+def test_double_q_removes_the_maximisation_bias():
+    """Sutton and Barto's Example 6.7: from A, "right" ends with 0; "left" leads to B, whose
+    ten actions all end with a reward drawn from N(-0.1, 1). Q-learning's max over B's noisy
+    estimates over-values "left"; double Q-learning's does not."""
+    def left_share(double, seed):
+        rng = np.random.default_rng(seed)
+        learner = QLearner(0.1, 1.0, BoltzmannSchedule(0.0), double=double)
+        lefts = 0
+        for _ in range(300):
+            greedy = learner.greedy("A", ["right", "left"])
+            action = greedy if rng.random() > 0.1 else ["right", "left"][int(rng.integers(2))]
+            lefts += action == "left"
+            if action == "right":
+                learner.update("A", "right", 0.0, None, [], terminal=True)
+                continue
+            learner.update("A", "left", 0.0, "B", list(range(10)), terminal=False)
+            b = int(rng.integers(10)) if rng.random() < 0.1 else learner.greedy("B", list(range(10)))
+            learner.update("B", b, rng.normal(-0.1, 1.0), None, [], terminal=True)
+        return lefts / 300
+
+    plain = np.mean([left_share(False, seed) for seed in range(20)])
+    double = np.mean([left_share(True, seed) for seed in range(20)])
+    assert plain > 0.2 and double < 0.6 * plain
+
+
+def test_double_q_round_trips_and_refuses_a_trace():
+    learner = QLearner(0.3, 0.9, BoltzmannSchedule(0.5), double=True)
+    train(learner, np.random.default_rng(5), trials=30)
+    again = QLearner.from_json(json.loads(json.dumps(learner.to_json())))
+    assert again.double and (again.table, again.twin, again.visits) == (learner.table, learner.twin, learner.visits)
+    assert all(again.q(s, a) == learner.q(s, a) for s in range(5) for a in ACTIONS)
+    with pytest.raises(ValueError, match="trace"):
+        QLearner(0.3, 0.9, BoltzmannSchedule(0.5), trace_decay=0.5, double=True)

@@ -72,6 +72,13 @@ class QLearner:
     ``trace_decay`` (lambda) is for :meth:`update_episode`, Watkins's Q(lambda): 0 gives the
     one-step backups of :meth:`update`, 1 backs the return of a greedy continuation up
     whole.
+
+    ``double`` is double Q-learning (van Hasselt 2010): two tables, the one updated picks
+    the next state's best action and the other values it, so noise in the estimates no
+    longer biases the target upwards (the max of noisy estimates over-values a state). The
+    n-th update of a pair goes to the first table when n is odd, to the second when even
+    (each sees every other target, with ``(n + 1) // 2`` and ``n // 2`` steps), which keeps
+    the learner free of random state. :meth:`q` and every choice use the two tables' mean.
     """
 
     def __init__(
@@ -83,6 +90,7 @@ class QLearner:
         sample_average: bool = False,
         step_exponent: float = 1.0,
         trace_decay: float = 0.0,
+        double: bool = False,
     ) -> None:
         if not (0 < alpha <= 1 and 0 <= gamma <= 1 and math.isfinite(initial_q) and 0.5 < step_exponent <= 1
                 and 0 <= trace_decay <= 1):
@@ -91,6 +99,8 @@ class QLearner:
                 f"0 <= trace_decay <= 1; got alpha={alpha!r}, gamma={gamma!r}, initial_q={initial_q!r}, "
                 f"step_exponent={step_exponent!r}, trace_decay={trace_decay!r}"
             )
+        if double and trace_decay > 0:
+            raise ValueError("double Q-learning has no trace: need trace_decay = 0 with double")
         self.alpha = float(alpha)
         self.gamma = float(gamma)
         self.schedule = schedule
@@ -98,20 +108,28 @@ class QLearner:
         self.sample_average = bool(sample_average)
         self.step_exponent = float(step_exponent)
         self.trace_decay = float(trace_decay)
+        self.double = bool(double)
         self.table: dict[str, dict[str, float]] = {}
+        self.twin: dict[str, dict[str, float]] = {}  # the second table of double Q-learning
         self.visits: dict[str, dict[str, int]] = {}
 
     def has_state(self, state: Hashable) -> bool:
         """Whether any action of *state* was ever updated."""
-        return canonical_key(state) in self.table
+        return canonical_key(state) in self.table or canonical_key(state) in self.twin
 
     def q(self, state: Hashable, action: Hashable) -> float:
         """``Q(state, action)``."""
-        return self.table.get(canonical_key(state), {}).get(canonical_key(action), self.initial_q)
+        return float(self.q_values(state, [action])[0])
 
     def q_values(self, state: Hashable, actions: Sequence[Hashable]) -> np.ndarray:
-        """``[Q(state, a) for a in actions]``."""
-        row = self.table.get(canonical_key(state), {})
+        """``[Q(state, a) for a in actions]`` (with ``double``, the tables' mean)."""
+        values = self._row_values(self.table, state, actions)
+        if self.double:
+            values = 0.5 * (values + self._row_values(self.twin, state, actions))
+        return values
+
+    def _row_values(self, table: dict, state: Hashable, actions: Sequence[Hashable]) -> np.ndarray:
+        row = table.get(canonical_key(state), {})
         return np.array([row.get(canonical_key(a), self.initial_q) for a in actions], dtype=float)
 
     def value(self, state: Hashable, actions: Sequence[Hashable] | None = None) -> float:
@@ -119,8 +137,12 @@ class QLearner:
         (``initial_q`` for a state never updated)."""
         if actions is not None:
             return float(self.q_values(state, self._nonempty(actions)).max())
-        row = self.table.get(canonical_key(state))
-        return max(row.values()) if row else self.initial_q
+        key = canonical_key(state)
+        tried = {*self.table.get(key, {}), *self.twin.get(key, {})}
+        if not tried:
+            return self.initial_q
+        rows = [self.table.get(key, {})] + ([self.twin.get(key, {})] if self.double else [])
+        return max(float(np.mean([row.get(a, self.initial_q) for row in rows])) for a in tried)
 
     def probabilities(self, state: Hashable, actions: Sequence[Hashable], trial: int) -> np.ndarray:
         """Boltzmann probabilities ``softmax(Q / T)`` of ``actions``; one-hot greedy at T = 0."""
@@ -159,12 +181,20 @@ class QLearner:
         terminal: bool,
     ) -> float:
         """``Q(s,a) += alpha (r + gamma max_a' Q(s',a') - Q(s,a))``, without the bootstrap
-        term when ``terminal``. Returns the temporal-difference error."""
+        term when ``terminal``; with ``double``, ``Q_u(s,a) += alpha (r + gamma Q_v(s',
+        argmax_a' Q_u(s',a')) - Q_u(s,a))`` for the table ``u`` this update goes to and the
+        other one ``v``. Returns the temporal-difference error."""
         target = float(reward)
+        table = self._table_for(state, action)
         if not terminal:
-            next_q = self.q_values(next_state, self._nonempty(next_actions))
-            target += self.gamma * float(next_q.max())
-        return self._step(state, action, target)
+            next_actions = self._nonempty(next_actions)
+            if self.double:
+                other = self.twin if table is self.table else self.table
+                best = int(np.argmax(self._row_values(table, next_state, next_actions)))
+                target += self.gamma * float(self._row_values(other, next_state, next_actions)[best])
+            else:
+                target += self.gamma * float(self.q_values(next_state, next_actions).max())
+        return self._step(state, action, target, table)
 
     def update_episode(self, transitions: Sequence[tuple]) -> list[float]:
         """Watkins's Q(lambda) over one finished episode, offline.
@@ -190,16 +220,24 @@ class QLearner:
                 lam = self.trace_decay if greedy else 0.0
                 target += self.gamma * ((1.0 - lam) * best + lam * following)
             targets[t] = following = target
-        return [self._step(s, a, g) for (s, a, *_), g in zip(transitions, targets)]
+        return [self._step(s, a, g, self.table) for (s, a, *_), g in zip(transitions, targets)]
 
-    def _step(self, state: Hashable, action: Hashable, target: float) -> float:
+    def _table_for(self, state: Hashable, action: Hashable) -> dict:
+        """The table the next update of ``(state, action)`` goes to."""
+        if not self.double:
+            return self.table
+        done = self.visits.get(canonical_key(state), {}).get(canonical_key(action), 0)
+        return self.table if done % 2 == 0 else self.twin
+
+    def _step(self, state: Hashable, action: Hashable, target: float, table: dict) -> float:
         s, a = canonical_key(state), canonical_key(action)
-        current = self.table.get(s, {}).get(a, self.initial_q)
+        current = table.get(s, {}).get(a, self.initial_q)
         error = target - current
         visits = self.visits.setdefault(s, {})
         visits[a] = visits.get(a, 0) + 1
-        step = max(self.alpha, visits[a] ** -self.step_exponent) if self.sample_average else self.alpha
-        self.table.setdefault(s, {})[a] = current + step * error
+        n = visits[a] if not self.double else (visits[a] + 1) // 2 if table is self.table else visits[a] // 2
+        step = max(self.alpha, n ** -self.step_exponent) if self.sample_average else self.alpha
+        table.setdefault(s, {})[a] = current + step * error
         return error
 
     @staticmethod
@@ -219,8 +257,10 @@ class QLearner:
             "sample_average": self.sample_average,
             "step_exponent": self.step_exponent,
             "trace_decay": self.trace_decay,
+            "double": self.double,
             "schedule": dataclasses.asdict(self.schedule),
             "q": {s: dict(row) for s, row in self.table.items()},
+            "twin_q": {s: dict(row) for s, row in self.twin.items()},
             "visits": {s: dict(row) for s, row in self.visits.items()},
         }
 
@@ -233,11 +273,11 @@ class QLearner:
             schedule = BoltzmannSchedule(**data["schedule"])
             learner = cls(data["alpha"], data["gamma"], schedule, data["initial_q"],
                           bool(data.get("sample_average", False)), data.get("step_exponent", 1.0),
-                          data.get("trace_decay", 0.0))
+                          data.get("trace_decay", 0.0), bool(data.get("double", False)))
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelError(f"{where}: bad parameters: {exc}") from None
-        for key, kind in (("q", float), ("visits", int)):
-            rows = data.get(key)
+        for key, kind in (("q", float), ("twin_q", float), ("visits", int)):
+            rows = data.get(key, {} if key == "twin_q" else None)
             if not isinstance(rows, dict) or not all(
                 isinstance(row, dict) and all(_is(v, kind) for v in row.values())
                 for row in rows.values()
@@ -246,6 +286,7 @@ class QLearner:
                     f"{where}: {key!r} must map state keys to {{action key: {kind.__name__}}}"
                 )
         learner.table = {s: {a: float(v) for a, v in row.items()} for s, row in data["q"].items()}
+        learner.twin = {s: {a: float(v) for a, v in row.items()} for s, row in data.get("twin_q", {}).items()}
         learner.visits = {s: dict(row) for s, row in data["visits"].items()}
         return learner
 

@@ -133,7 +133,8 @@ def _new_learner(schedule) -> QLearner:
     return QLearner(learning.alpha, learning.gamma,
                     BoltzmannSchedule(learning.temperature_start, learning.temperature_min, learning.temperature_decay),
                     initial_q=learning.initial_q, sample_average=learning.sample_average,
-                    step_exponent=learning.step_exponent, trace_decay=learning.trace_decay)
+                    step_exponent=learning.step_exponent, trace_decay=learning.trace_decay,
+                    double=learning.double)
 
 
 def train_phase(context: RunContext, runner: HapticPolicyRunner, families, on_trial=None, *,
