@@ -108,8 +108,9 @@ class Learning(_Strict):
     """Q-learning with Boltzmann exploration (temperature per trial:
     ``max(temperature_min, temperature_start * temperature_decay ** trial)``); ``initial_q``
     is the value of untried actions (optimistic when at the largest reward); with
-    ``sample_average`` the n-th update of a pair steps ``max(alpha, n ** -step_exponent)``
-    (see :class:`controlbasis.learning.qlearning.QLearner`)."""
+    ``sample_average`` the n-th update of a pair steps ``max(alpha, n ** -step_exponent)``;
+    ``trace_decay`` is Watkins's Q(lambda) and ``double`` double Q-learning, one or the
+    other (see :class:`controlbasis.learning.qlearning.QLearner`)."""
 
     alpha: float = Field(default=0.1, gt=0, le=1)
     gamma: float = Field(default=1.0, ge=0, le=1)
