@@ -119,7 +119,7 @@ class QLearner:
 
     def q(self, state: Hashable, action: Hashable) -> float:
         """``Q(state, action)``."""
-        return float(self.q_values(state, [action])[0])
+        return self._mean_q(canonical_key(state), canonical_key(action))
 
     def q_values(self, state: Hashable, actions: Sequence[Hashable]) -> np.ndarray:
         """``[Q(state, a) for a in actions]`` (with ``double``, the tables' mean)."""
@@ -137,12 +137,16 @@ class QLearner:
         (``initial_q`` for a state never updated)."""
         if actions is not None:
             return float(self.q_values(state, self._nonempty(actions)).max())
-        key = canonical_key(state)
-        tried = {*self.table.get(key, {}), *self.twin.get(key, {})}
-        if not tried:
-            return self.initial_q
-        rows = [self.table.get(key, {})] + ([self.twin.get(key, {})] if self.double else [])
-        return max(float(np.mean([row.get(a, self.initial_q) for row in rows])) for a in tried)
+        s = canonical_key(state)
+        tried = {*self.table.get(s, {}), *self.twin.get(s, {})}
+        return max((self._mean_q(s, a) for a in tried), default=self.initial_q)
+
+    def _mean_q(self, s: str, a: str) -> float:
+        """``Q`` of the keys *s*, *a*: the one table's, or with ``double`` the two tables' mean."""
+        value = self.table.get(s, {}).get(a, self.initial_q)
+        if self.double:
+            value = 0.5 * (value + self.twin.get(s, {}).get(a, self.initial_q))
+        return value
 
     def probabilities(self, state: Hashable, actions: Sequence[Hashable], trial: int) -> np.ndarray:
         """Boltzmann probabilities ``softmax(Q / T)`` of ``actions``; one-hot greedy at T = 0."""
@@ -185,7 +189,8 @@ class QLearner:
         argmax_a' Q_u(s',a')) - Q_u(s,a))`` for the table ``u`` this update goes to and the
         other one ``v``. Returns the temporal-difference error."""
         target = float(reward)
-        table = self._table_for(state, action)
+        s, a = canonical_key(state), canonical_key(action)
+        table = self._table_for(s, a)
         if not terminal:
             next_actions = self._nonempty(next_actions)
             if self.double:
@@ -194,7 +199,7 @@ class QLearner:
                 target += self.gamma * float(self._row_values(other, next_state, next_actions)[best])
             else:
                 target += self.gamma * float(self.q_values(next_state, next_actions).max())
-        return self._step(state, action, target, table)
+        return self._step(s, a, target, table)
 
     def update_episode(self, transitions: Sequence[tuple]) -> list[float]:
         """Watkins's Q(lambda) over one finished episode, offline.
@@ -220,22 +225,25 @@ class QLearner:
                 lam = self.trace_decay if greedy else 0.0
                 target += self.gamma * ((1.0 - lam) * best + lam * following)
             targets[t] = following = target
-        return [self._step(s, a, g, self.table) for (s, a, *_), g in zip(transitions, targets)]
+        return [self._step(canonical_key(s), canonical_key(a), g, self.table)
+                for (s, a, *_), g in zip(transitions, targets)]
 
-    def _table_for(self, state: Hashable, action: Hashable) -> dict:
-        """The table the next update of ``(state, action)`` goes to."""
+    def _table_for(self, s: str, a: str) -> dict:
+        """The table the next update of the pair of keys *s*, *a* goes to."""
         if not self.double:
             return self.table
-        done = self.visits.get(canonical_key(state), {}).get(canonical_key(action), 0)
+        done = self.visits.get(s, {}).get(a, 0)
         return self.table if done % 2 == 0 else self.twin
 
-    def _step(self, state: Hashable, action: Hashable, target: float, table: dict) -> float:
-        s, a = canonical_key(state), canonical_key(action)
+    def _step(self, s: str, a: str, target: float, table: dict) -> float:
+        """Move *table*'s value of the keys *s*, *a* towards *target*; count the visit."""
         current = table.get(s, {}).get(a, self.initial_q)
         error = target - current
         visits = self.visits.setdefault(s, {})
         visits[a] = visits.get(a, 0) + 1
-        n = visits[a] if not self.double else (visits[a] + 1) // 2 if table is self.table else visits[a] // 2
+        n = visits[a]  # this table's own updates of the pair: with double, the odd or the even ones
+        if self.double:
+            n = (n + 1) // 2 if table is self.table else n // 2
         step = max(self.alpha, n ** -self.step_exponent) if self.sample_average else self.alpha
         table.setdefault(s, {})[a] = current + step * error
         return error

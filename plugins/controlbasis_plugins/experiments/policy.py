@@ -32,6 +32,11 @@ START = ("start",)
 # above 0.7 without it, 0.910 +- 0.028 with the switch count (capped at 3) in the state.
 
 
+def haptic_state(controller: str, pattern, status: str) -> tuple:
+    """The state ``(controller, q, status)``, ``q`` the sorted indices of *pattern*."""
+    return (controller, tuple(sorted(pattern)), status)
+
+
 @dataclass
 class Episode:
     score: float
@@ -127,7 +132,7 @@ class HapticPolicyRunner:
                 session.converged(current)
             elif status is Status.FAILED and session.running == current:
                 session.failed(current)
-            next_state = (current, tuple(sorted(pattern)), status.value)
+            next_state = haptic_state(current, pattern, status.value)
             # The budget is in probes; a policy that only switches between controllers
             # that cannot be placed spends none, so decisions are capped too.
             if world.probes - start >= self.timeout or decisions >= 2 * self.timeout:
@@ -154,7 +159,7 @@ class HapticPolicyRunner:
         if status == "timeout":
             learner.update(START, controller, score, None, [], terminal=True)
             return
-        state = (controller, tuple(sorted(self._final_pattern(controller, observations))), status)
+        state = haptic_state(controller, self._final_pattern(controller, observations), status)
         learner.update(state, TERMINATE, score, state, [], terminal=True)
         actions = [c for c in self.labels if c != controller] + [TERMINATE]
         learner.update(START, controller, 0.0, state, actions, terminal=False)
@@ -212,7 +217,7 @@ class HapticPolicyRunner:
                 if placed and score_of(sensed_mu0(world, self.labels[name], self.beta)) > pass_score:
                     break
                 continue
-            state = canonical_key((name, tuple(sorted(self._final_pattern(name, observations))), status.value))
+            state = canonical_key(haptic_state(name, self._final_pattern(name, observations), status.value))
             if visited is not None:
                 visited.append((state, self.score(name) > pass_score))
             if stop_states is not None and state in stop_states:
