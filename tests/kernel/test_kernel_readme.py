@@ -1,4 +1,4 @@
-"""The README's examples work as printed: the plugin, its entry point, the schedule."""
+"""The README's examples work as printed (plugin, entry point, schedule); its links resolve."""
 
 import importlib
 import re
@@ -33,3 +33,13 @@ def test_the_readme_schedule_checks(tmp_path):
     schedule = load_schedule(path)
     synthesis = Kernel.for_schedule(schedule, entry_points=False).check(schedule)
     assert synthesis.basis.names == ("grasp(T,1)", "grasp(T,2)", "grasp(1,2)", "grasp(T,1,2)")
+
+
+def test_the_docs_the_readme_and_the_schedules_point_to_exist():
+    root = Path(__file__).parents[2]
+    links = re.findall(r"\]\(([^)#:]+)\)", README)
+    named = {m for f in (root / "schedules").glob("*.toml")
+             for m in re.findall(r"docs/[\w.]+\.md", f.read_text())}
+    assert "docs/modelling_choices.md" in links and named
+    for target in {*links, *named}:
+        assert (root / target).is_file(), target

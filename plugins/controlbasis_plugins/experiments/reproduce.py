@@ -220,7 +220,7 @@ def write_report(out: Path, results: dict[str, dict], *, seed: int, quick: bool)
         "",
         "Coelho, Piater, Grupen: *Developing haptic and visual perceptual categories for reaching and",
         "grasping with a humanoid robot*. Simulated Stanford/JPL hand in DART; scores are `1 - mu0`",
-        "of the final grasp's true contacts (load-sharing floor `beta`, see the README).",
+        "of the final grasp's true contacts (load-sharing floor `beta`, see docs/modelling_choices.md).",
         "",
         f"Seed: {seed}. Mode: {'quick (reduced trial counts)' if quick else 'full'}.",
         "",

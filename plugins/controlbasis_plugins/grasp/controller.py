@@ -68,7 +68,7 @@ class ControllerParams:
     punishes that hard, because three contacts' internal forces lie in their own plane, which
     then tilts against the horizontal normals; two contacts 1.4 cm apart and 3 mm off in
     height took one grasp from mu0 0.02 to 0.41. Measured with ``schedules/native.toml``
-    (400 trials; README): grasp(T,1,2) on triangles 0.40 of scores above 0.7 free, 0.60
+    (400 trials; docs/modelling_choices.md): grasp(T,1,2) on triangles 0.40 of scores above 0.7 free, 0.60
     planar.
     """
 
