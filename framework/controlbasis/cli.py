@@ -24,6 +24,17 @@ def _schedule_path(text: str) -> Path:
     return schedules_dir() / f"{text}.toml"
 
 
+def seed_argument(text: str) -> int:
+    """argparse type of ``--seed``: a non-negative integer (numpy's seeds are)."""
+    try:
+        seed = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if seed < 0:
+        raise argparse.ArgumentTypeError(f"{seed} is negative; seeds are non-negative integers")
+    return seed
+
+
 def _load(text: str):
     from .kernel import Kernel
     from .schedule import load_schedule
@@ -167,7 +178,7 @@ def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run an experiment schedule")
     p.add_argument("schedule")
     p.add_argument("--out", required=True, help="output directory")
-    p.add_argument("--seed", type=int, default=None, help="override the schedule's seed")
+    p.add_argument("--seed", type=seed_argument, default=None, help="override the schedule's seed")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoints in --out")
     add_executor_arguments(p)
     p.add_argument("--quiet", action="store_true", help="no progress bars")

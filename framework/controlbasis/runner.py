@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import numbers
 import time
 from pathlib import Path
 
 from .artifacts import write_json
-from .errors import ScheduleError, unknown_name
+from .errors import ControlBasisError, ScheduleError, unknown_name
 from .experiment import RunContext
 from .kernel import Kernel
 from .parallel import ExecutorConfig
@@ -32,6 +33,10 @@ def run_schedule(
     the experiment's independent work (default: *workers* local processes); every executor
     gives the same summary apart from ``timing``.
     """
+    if seed is not None:
+        if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+            raise ControlBasisError(f"seed: need a non-negative integer, got {seed!r}")
+        seed = int(seed)
     if schedule.experiment is None:
         raise ScheduleError(f"{source_of(schedule)}: experiment: this schedule names no experiment to run")
     experiments = kernel.experiments

@@ -135,6 +135,26 @@ def test_cli_schema_and_supervisor_formats(tmp_path, capsys):
     assert "first" in out and "first.done" in out
 
 
+@pytest.mark.parametrize("seed", ["-3", "x"])
+@pytest.mark.parametrize("command", ["run", "reproduce"])
+def test_a_bad_seed_is_a_clean_usage_error(tmp_path, command, seed):
+    args = [command, str(write(tmp_path, GOOD))] if command == "run" else [command]
+    result = run_cli(*args, "--out", str(tmp_path / "out"), "--seed", seed)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "--seed" in result.stderr and ("negative" in result.stderr or "not an integer" in result.stderr)
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, True, "3"])
+def test_run_schedule_refuses_a_bad_seed_before_it_writes(tmp_path, seed):
+    from controlbasis.runner import run_schedule
+
+    schedule = load_schedule(write(tmp_path, GOOD))
+    with pytest.raises(ControlBasisError, match="seed: need a non-negative integer"):
+        run_schedule(Kernel.for_schedule(schedule, entry_points=False), schedule, tmp_path / "out", seed=seed)
+    assert not (tmp_path / "out").exists()
+
+
 # --- fuzzing: malformed schedules only ever produce clean ControlBasisErrors ------------
 
 _values = st.recursive(

@@ -262,12 +262,13 @@ def command(args) -> int:
 
 
 def add_command(subparsers) -> None:
+    from controlbasis.cli import seed_argument
     from controlbasis.parallel import add_executor_arguments
 
     p = subparsers.add_parser("reproduce", help="run the paper's experiments and write DIR/report.md")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--quick", action="store_true", help="reduced trial counts (under 2 minutes)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed_argument, default=0)
     add_executor_arguments(p)
     p.add_argument("--resume", action="store_true", help="reuse the parts already finished in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
