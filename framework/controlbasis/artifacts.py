@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ModelError
+from .errors import ControlBasisError, ModelError
 
 
 def _jsonable(value: Any) -> Any:
@@ -33,6 +33,19 @@ def _jsonable(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         return None if math.isnan(value) else ("inf" if value > 0 else "-inf")
     return value
+
+
+def output_dir(path: str | os.PathLike) -> Path:
+    """Create the folder *path* (and its parents) for a run's output; returns it as a Path.
+    A path that cannot be a folder raises :class:`ControlBasisError` naming it and why."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ControlBasisError(f"{path}: is a file, not an output folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ControlBasisError(f"{path}: cannot create the output folder: {exc.strerror or exc}") from None
+    return path
 
 
 def write_bytes(path: str | os.PathLike, data: bytes) -> None:

@@ -2,16 +2,51 @@
 
 from __future__ import annotations
 
+import json
 import numbers
 import time
 from pathlib import Path
 
-from .artifacts import write_json
+from .artifacts import output_dir, read_json, write_json
 from .errors import ControlBasisError, ScheduleError, unknown_name
 from .experiment import RunContext
 from .kernel import Kernel
 from .parallel import ExecutorConfig
 from .schedule import Schedule, source_of
+
+
+RUN_FORMAT = "controlbasis.run/1"
+MANIFEST = "run_schedule.json"  # the schedule and seed a run folder holds
+
+
+def _record(schedule: Schedule, seed: int) -> dict:
+    return {"format": RUN_FORMAT, "schedule": json.loads(schedule.model_dump_json()), "seed": seed}
+
+
+def holds_run(out: Path, schedule: Schedule, seed: int) -> bool:
+    """Whether *out* records a run of exactly *schedule* (every setting) and *seed*."""
+    path = Path(out) / MANIFEST
+    return path.exists() and read_json(path) == _record(schedule, seed)
+
+
+def claim_run(out: Path, schedule: Schedule, seed: int, *, resume: bool) -> None:
+    """Record in *out* the schedule and seed run there. A resumed run must match the record:
+    checkpoints of another schedule or seed would be continued into a result of neither."""
+    path = out / MANIFEST
+    content = _record(schedule, seed)
+    if resume and path.exists():
+        held = read_json(path)
+        if held == content:
+            return
+        held = held if isinstance(held, dict) else {}
+        name = held["schedule"].get("name") if isinstance(held.get("schedule"), dict) else None
+        held_seed = held.get("seed")
+        what = "other settings" if (name, held_seed) == (schedule.name, seed) else f"schedule {name!r} seed {held_seed!r}"
+        raise ControlBasisError(
+            f"{out}: holds a run of {what}, not {schedule.name!r} seed {seed} as in {source_of(schedule)}; "
+            "resume it with the same schedule and seed, or run into another --out"
+        )
+    write_json(path, content)
 
 
 def run_schedule(
@@ -29,7 +64,8 @@ def run_schedule(
 
     The summary always records the schedule, the seed and the wall time; the experiment
     adds its own figures. With *resume*, the experiment continues from the checkpoints it
-    left in *out* and ends with the same summary as an uninterrupted run. *executor* runs
+    left in *out* and ends with the same summary as an uninterrupted run; *out* must hold a
+    run of the same schedule and seed (``run_schedule.json``, see :func:`claim_run`). *executor* runs
     the experiment's independent work (default: *workers* local processes); every executor
     gives the same summary apart from ``timing``.
     """
@@ -44,8 +80,9 @@ def run_schedule(
         raise ScheduleError(unknown_name("experiment", schedule.experiment, experiments, where=source_of(schedule)))
     kernel.check(schedule)
     parameters = kernel.experiment_parameters(schedule)
-    out = Path(out)
-    (out / "figures").mkdir(parents=True, exist_ok=True)
+    out = output_dir(out)
+    output_dir(out / "figures")
+    claim_run(out, schedule, schedule.seed if seed is None else seed, resume=resume)
     context = RunContext(
         kernel=kernel,
         schedule=schedule,

@@ -24,7 +24,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .artifacts import read_json, write_bytes, write_json
+from .artifacts import output_dir, read_json, write_bytes, write_json
 from .errors import ControlBasisError
 from .parallel import ExecutorConfig, add_executor_arguments, executor_from_args, map_tasks
 from .schedule import Schedule, source_of
@@ -174,8 +174,7 @@ def run_sweep(
     if not seeds or len(set(seeds)) != len(seeds) or seeds[0] < 0:
         raise ControlBasisError(f"a sweep needs distinct non-negative seeds, got {seeds}")
     executor = executor or ExecutorConfig("serial")
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_dir(out)
     _claim(out, schedule)
     started = time.perf_counter()
     summaries = {seed: _finished_summary(schedule, seed, out) for seed in seeds}

@@ -30,3 +30,19 @@ def test_quick_reproduce_writes_the_report_with_its_figures(tmp_path):
         assert (out / figure).read_bytes()[:4] == b"\x89PNG", figure
     print(f"quick reproduce took {seconds:.1f} s")
     assert seconds < 240  # the target is 120 s on an idle 2-core machine; CI may be slower
+
+
+def test_resume_reuses_a_finished_part_only_for_the_same_mode_and_seed(tmp_path):
+    from controlbasis_plugins.experiments.reproduce import run_parts
+
+    def native(seed, resume):
+        result = run_parts(tmp_path, quick=True, seed=seed, progress=False, resume=resume, parts=("native",))
+        return result["native"]["summary"]
+
+    first = native(0, resume=False)
+    summary = tmp_path / "native" / "summary.json"
+    written = summary.stat().st_mtime_ns
+    assert native(0, resume=True) == first and summary.stat().st_mtime_ns == written  # reused
+    assert native(1, resume=True)["seed"] == 1  # another seed: run afresh, not the seed-0 summary
+    rerun = summary.stat().st_mtime_ns
+    assert native(1, resume=True)["seed"] == 1 and summary.stat().st_mtime_ns == rerun  # reused

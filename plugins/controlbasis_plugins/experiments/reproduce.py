@@ -1,7 +1,8 @@
 """``controlbasis reproduce``: the paper's experiments, and a report comparing ours to it.
 
 Runs each part's schedule into ``DIR/<part>/`` (``--resume`` reuses a finished part's
-``summary.json``), then writes ``DIR/report.md``: the paper's results beside ours, the seed,
+``summary.json`` and continues an unfinished one from its checkpoints, when the part's
+folder records the same schedule, mode and seed; otherwise the part runs afresh), then writes ``DIR/report.md``: the paper's results beside ours, the seed,
 each part's run time, and links to every figure. ``--quick`` shrinks the trial counts (CI
 runs it); the full run uses the schedules as they are.
 """
@@ -16,7 +17,7 @@ from pathlib import Path
 from controlbasis.artifacts import read_json, write_bytes
 from controlbasis.kernel import Kernel
 from controlbasis.paths import schedules_dir
-from controlbasis.runner import run_schedule
+from controlbasis.runner import holds_run, run_schedule
 from controlbasis.schedule import Schedule, load_schedule
 
 
@@ -101,10 +102,12 @@ def run_parts(out: Path, *, quick: bool, seed: int, executor=None, progress: boo
                                                          "policy": dict(trained.parameters)}})
         target = out / part.name
         started = time.perf_counter()
-        if resume and (target / "summary.json").exists():
+        same_run = resume and holds_run(target, schedule, seed)  # another mode or seed is run afresh
+        if same_run and (target / "summary.json").exists():
             summary = read_json(target / "summary.json")
         else:
-            summary = read_json(run_schedule(kernel, schedule, target, seed=seed, executor=executor, progress=progress))
+            summary = read_json(run_schedule(kernel, schedule, target, seed=seed, resume=same_run,
+                                             executor=executor, progress=progress))
         results[part.name] = {"summary": summary, "seconds": time.perf_counter() - started, "title": part.title,
                               "schedule": schedule}
     return results

@@ -1,0 +1,71 @@
+"""``run_schedule``: a run folder records its schedule and seed, and only that run resumes there."""
+
+import json
+import types
+
+import pytest
+
+from controlbasis import hookimpl
+from controlbasis.errors import ControlBasisError
+from controlbasis.experiment import ExperimentSpec
+from controlbasis.kernel import Kernel
+from controlbasis.runner import MANIFEST, holds_run, run_schedule
+from controlbasis.schedule import load_schedule
+
+from test_kernel_schedule import GOOD, write
+
+SCHEDULE = GOOD.replace('objects = ["test_block"]', 'objects = ["test_block"]\nexperiment = "count"')
+
+
+def counting_plugin():
+    """An experiment that resumes: one step a call, kept in ``DIR/steps.json``."""
+    plugin = types.ModuleType("counting")
+
+    def run(context):
+        path = context.out / "steps.json"
+        steps = json.loads(path.read_text()) if context.resume and path.exists() else 0
+        path.write_text(json.dumps(steps + 1))
+        return {"steps": steps + 1}
+
+    plugin.cb_experiments = hookimpl(lambda: [ExperimentSpec("count", run=run)])
+    return plugin
+
+
+def go(schedule, out, seed, resume=False):
+    kernel = Kernel.for_schedule(schedule, plugins=[counting_plugin()], builtins=(), entry_points=False)
+    return json.loads(run_schedule(kernel, schedule, out, seed=seed, resume=resume, progress=False).read_text())
+
+
+def test_a_run_resumes_only_into_a_folder_of_the_same_schedule_and_seed(tmp_path):
+    schedule, out = load_schedule(write(tmp_path, SCHEDULE)), tmp_path / "run"
+    assert go(schedule, out, 1)["steps"] == 1
+    assert json.loads((out / MANIFEST).read_text())["seed"] == 1 and holds_run(out, schedule, 1)
+    assert go(schedule, out, 1, resume=True)["steps"] == 2
+
+    with pytest.raises(ControlBasisError, match=r"holds a run of schedule 'toy' seed 1, not 'toy' seed 2"):
+        go(schedule, out, 2, resume=True)
+    changed = load_schedule(write(tmp_path, SCHEDULE.replace("trials = 5", "trials = 6"), "changed.toml"))
+    assert not holds_run(out, changed, 1)
+    with pytest.raises(ControlBasisError, match="holds a run of other settings"):
+        go(changed, out, 1, resume=True)
+    assert json.loads((out / "steps.json").read_text()) == 2  # refused before the experiment ran
+
+    assert go(schedule, out, 2)["steps"] == 1  # a fresh run may take the folder over
+    assert holds_run(out, schedule, 2) and not holds_run(out, schedule, 1)
+
+
+def test_a_folder_without_a_record_resumes_and_is_claimed(tmp_path):
+    schedule, out = load_schedule(write(tmp_path, SCHEDULE)), tmp_path / "run"
+    out.mkdir()
+    (out / "steps.json").write_text("4")  # a run from before the record existed
+    assert go(schedule, out, 0, resume=True)["steps"] == 5
+    assert holds_run(out, schedule, 0)
+
+
+def test_an_output_folder_that_cannot_be_made_is_a_clean_error(tmp_path):
+    schedule = load_schedule(write(tmp_path, SCHEDULE))
+    (tmp_path / "a_file").write_text("")
+    with pytest.raises(ControlBasisError, match="a_file: is a file, not an output folder"):
+        go(schedule, tmp_path / "a_file", 0)
+    with pytest.raises(ControlBasisError, match="cannot create the output folder"):
+        go(schedule, tmp_path / "a_file" / "run", 0)
