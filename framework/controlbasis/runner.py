@@ -41,7 +41,8 @@ def claim_run(out: Path, schedule: Schedule, seed: int, *, resume: bool) -> None
         held = held if isinstance(held, dict) else {}
         name = held["schedule"].get("name") if isinstance(held.get("schedule"), dict) else None
         held_seed = held.get("seed")
-        what = "other settings" if (name, held_seed) == (schedule.name, seed) else f"schedule {name!r} seed {held_seed!r}"
+        same_name = (name, held_seed) == (schedule.name, seed)
+        what = "other settings" if same_name else f"schedule {name!r} seed {held_seed!r}"
         raise ControlBasisError(
             f"{out}: holds a run of {what}, not {schedule.name!r} seed {seed} as in {source_of(schedule)}; "
             "resume it with the same schedule and seed, or run into another --out"
@@ -65,9 +66,9 @@ def run_schedule(
     The summary always records the schedule, the seed and the wall time; the experiment
     adds its own figures. With *resume*, the experiment continues from the checkpoints it
     left in *out* and ends with the same summary as an uninterrupted run; *out* must hold a
-    run of the same schedule and seed (``run_schedule.json``, see :func:`claim_run`). *executor* runs
-    the experiment's independent work (default: *workers* local processes); every executor
-    gives the same summary apart from ``timing``.
+    run of the same schedule and seed (``run_schedule.json``, see :func:`claim_run`).
+    *executor* runs the experiment's independent work (default: *workers* local processes);
+    every executor gives the same summary apart from ``timing``.
     """
     if seed is not None:
         if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:

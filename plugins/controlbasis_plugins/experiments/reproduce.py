@@ -1,10 +1,11 @@
 """``controlbasis reproduce``: the paper's experiments, and a report comparing ours to it.
 
-Runs each part's schedule into ``DIR/<part>/`` (``--resume`` reuses a finished part's
-``summary.json`` and continues an unfinished one from its checkpoints, when the part's
-folder records the same schedule, mode and seed; otherwise the part runs afresh), then writes ``DIR/report.md``: the paper's results beside ours, the seed,
-each part's run time, and links to every figure. ``--quick`` shrinks the trial counts (CI
-runs it); the full run uses the schedules as they are.
+Runs each part's schedule into ``DIR/<part>/``, then writes ``DIR/report.md``: the paper's
+results beside ours, the seed, each part's run time, and links to every figure.
+``--resume`` reuses a finished part's ``summary.json`` and continues an unfinished one from
+its checkpoints, when the part's folder records the same schedule, mode and seed; otherwise
+the part runs afresh. ``--quick`` shrinks the trial counts (CI runs it); the full run uses
+the schedules as they are.
 """
 
 from __future__ import annotations
