@@ -42,7 +42,7 @@ import numpy as np
 
 from controlbasis.errors import GraspError
 
-from .wrench import validate_contacts
+from .wrench import cross as _cross, validate_contacts
 
 DEFAULT_BETA = 0.75
 THETA_TOLERANCE = 1e-10
@@ -161,14 +161,6 @@ def _check_triangle(p: np.ndarray) -> None:
             f"{where}three contacts are collinear ({p[g].tolist()}): the internal forces are not "
             "the pairwise squeezes; mu0 is undefined for this reduction"
         )
-
-
-_NEXT, _LAST = np.array([1, 2, 0]), np.array([2, 0, 1])
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``np.cross`` over the last axis, without its per-call cost (a sixth for small arrays)."""
-    return a.take(_NEXT, -1) * b.take(_LAST, -1) - a.take(_LAST, -1) * b.take(_NEXT, -1)
 
 
 def _norm(v: np.ndarray) -> np.ndarray:

@@ -85,10 +85,19 @@ def reference_point(points: np.ndarray) -> np.ndarray:
 
 # --- unvalidated kernels on (..., k, 3) arrays -------------------------------------------
 
+_NEXT, _LAST = np.array([1, 2, 0]), np.array([2, 0, 1])
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of same-shape arrays over the last axis: the same floating-point
+    operations, so the same result, without its per-call cost (most of it for small arrays)."""
+    return a.take(_NEXT, -1) * b.take(_LAST, -1) - a.take(_LAST, -1) * b.take(_NEXT, -1)
+
+
 
 def _wrenches(p: np.ndarray, n: np.ndarray, scale: float) -> np.ndarray:
     arm = p - p.mean(axis=-2, keepdims=True)
-    return np.concatenate([n, np.cross(arm, n) / scale], axis=-1)
+    return np.concatenate([n, cross(arm, n) / scale], axis=-1)
 
 
 def _residual(p: np.ndarray, n: np.ndarray, scale: float) -> np.ndarray:
@@ -101,7 +110,7 @@ def _gradient(p: np.ndarray, n: np.ndarray, scale: float) -> np.ndarray:
     k = p.shape[-2]
     torque = _residual(p, n, scale)[..., 3:]
     force = n.sum(axis=-2, keepdims=True)
-    return 2.0 / scale * np.cross(n - force / k, torque[..., None, :])
+    return 2.0 / scale * cross(n - force / k, np.broadcast_to(torque[..., None, :], n.shape))
 
 
 # --- public, validated -------------------------------------------------------------------
