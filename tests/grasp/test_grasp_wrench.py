@@ -119,3 +119,13 @@ def test_bad_length_scale_and_batch_shape():
             squared_residual(p, n, bad)
     with pytest.raises(GraspError, match=r"\(N, k, 3\)"):
         squared_residual_batch(p, n)
+
+
+@pytest.mark.parametrize("shape", [(3,), (4, 3), (7, 2, 3)])
+def test_the_fast_cross_product_is_bitwise_numpys(shape):
+    from controlbasis_plugins.grasp.wrench import cross
+
+    rng = np.random.default_rng(len(shape))
+    for _ in range(50):
+        a, b = rng.normal(size=shape) * 10.0 ** rng.integers(-6, 6), rng.normal(size=shape)
+        assert np.array_equal(cross(a, b), np.cross(a, b))
