@@ -121,11 +121,12 @@ def test_bad_length_scale_and_batch_shape():
         squared_residual_batch(p, n)
 
 
-@pytest.mark.parametrize("shape", [(3,), (4, 3), (7, 2, 3)])
-def test_the_fast_cross_product_is_bitwise_numpys(shape):
+@pytest.mark.parametrize("shapes", [((3,), (3,)), ((4, 3), (4, 3)), ((7, 2, 3), (7, 2, 3)), ((3,), (4, 3)),
+                                    ((5, 1, 3), (5, 2, 3))])
+def test_the_fast_cross_product_is_bitwise_numpys(shapes):
     from controlbasis_plugins.grasp.wrench import cross
 
-    rng = np.random.default_rng(len(shape))
+    rng = np.random.default_rng(len(shapes[1]))
     for _ in range(50):
-        a, b = rng.normal(size=shape) * 10.0 ** rng.integers(-6, 6), rng.normal(size=shape)
+        a, b = rng.normal(size=shapes[0]) * 10.0 ** rng.integers(-6, 6), rng.normal(size=shapes[1])
         assert np.array_equal(cross(a, b), np.cross(a, b))

@@ -115,7 +115,8 @@ class QLearner:
 
     def has_state(self, state: Hashable) -> bool:
         """Whether any action of *state* was ever updated."""
-        return canonical_key(state) in self.table or canonical_key(state) in self.twin
+        s = canonical_key(state)
+        return s in self.table or s in self.twin
 
     def q(self, state: Hashable, action: Hashable) -> float:
         """``Q(state, action)``."""

@@ -121,7 +121,7 @@ class GraspController:
         grad_p = residual_gradient(points, normals, length_scale=scale)
         rho = wrench_residual(points, normals, length_scale=scale)
         arms = points - reference_point(points)
-        grad_n = 2.0 * rho[:3] + 2.0 / scale * cross(np.broadcast_to(rho[3:], arms.shape), arms)
+        grad_n = 2.0 * rho[:3] + 2.0 / scale * cross(rho[3:], arms)
         kappa = np.array([self.curvature[label] for label in self.labels])[:, None]
         gradient = grad_p - kappa * grad_n
         if self.params.planar:  # the tangent's direction in the grasp plane; none on a face facing the palm

@@ -89,7 +89,7 @@ _NEXT, _LAST = np.array([1, 2, 0]), np.array([2, 0, 1])
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``np.cross`` of same-shape arrays over the last axis: the same floating-point
+    """``np.cross`` over the last axis, broadcasting as it does: the same floating-point
     operations, so the same result, without its per-call cost (most of it for small arrays)."""
     return a.take(_NEXT, -1) * b.take(_LAST, -1) - a.take(_LAST, -1) * b.take(_NEXT, -1)
 
@@ -110,7 +110,7 @@ def _gradient(p: np.ndarray, n: np.ndarray, scale: float) -> np.ndarray:
     k = p.shape[-2]
     torque = _residual(p, n, scale)[..., 3:]
     force = n.sum(axis=-2, keepdims=True)
-    return 2.0 / scale * cross(n - force / k, np.broadcast_to(torque[..., None, :], n.shape))
+    return 2.0 / scale * cross(n - force / k, torque[..., None, :])
 
 
 # --- public, validated -------------------------------------------------------------------
