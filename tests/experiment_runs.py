@@ -44,22 +44,31 @@ def kill_then_resume(path: Path, out: Path, checkpoint: str, after_trial: int, e
     """Start ``controlbasis run`` on *path*, SIGKILL it once *checkpoint* (in *out*) records
     *after_trial* trials, then ``--resume`` it; returns the resumed summary."""
     import json
+
+    def trained(out: Path) -> bool:
+        marker = out / checkpoint
+        return marker.exists() and json.loads(marker.read_text())["state"]["trial"] >= after_trial
+
+    return kill_when_then_resume(path, out, trained, env)
+
+
+def kill_when_then_resume(path: Path, out: Path, ready, env: dict | None = None) -> dict:
+    """Start ``controlbasis run`` on *path*, SIGKILL it as soon as ``ready(out)``, then
+    ``--resume`` it; returns the resumed summary."""
+    import json
     import signal
     import subprocess
     import time
 
     process = subprocess.Popen(_cli("run", str(path), "--out", str(out), "--quiet"), env=env,
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    marker = out / checkpoint
     deadline = time.time() + 120
-    while time.time() < deadline and process.poll() is None:
-        if marker.exists() and json.loads(marker.read_text())["state"]["trial"] >= after_trial:
-            break
+    while time.time() < deadline and process.poll() is None and not ready(out):
         time.sleep(0.05)
     assert process.poll() is None, "the run finished before it could be killed; make it longer"
     process.send_signal(signal.SIGKILL)
     process.wait()
-    assert marker.exists() and not (out / "summary.json").exists()
+    assert ready(out) and not (out / "summary.json").exists()
     result = subprocess.run(_cli("run", str(path), "--out", str(out), "--resume", "--quiet"), env=env,
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stderr

@@ -9,11 +9,14 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic import BaseModel, ConfigDict
 
-from .parallel import ExecutorConfig
+from .parallel import ExecutorConfig, resumable_map
 
 if TYPE_CHECKING:
     from .kernel import Kernel
     from .schedule import Schedule
+
+
+CHECKPOINTS = "checkpoints"  # the folder of a run's saved task results (RunContext.map)
 
 
 class NoParameters(BaseModel):
@@ -26,7 +29,9 @@ class NoParameters(BaseModel):
 class RunContext:
     """Everything an experiment's ``run`` receives.
 
-    ``executor`` runs the experiment's independent work (``map_tasks(f, tasks, context.executor)``).
+    ``executor`` runs the experiment's independent work: :meth:`map` (results that survive a
+    kill), or ``map_tasks(f, tasks, context.executor)``. With ``resume``, the experiment
+    continues from the checkpoints it left in ``out``.
     """
 
     kernel: Kernel
@@ -41,6 +46,15 @@ class RunContext:
     @property
     def workers(self) -> int:
         return self.executor.workers
+
+    def map(self, function: Callable, items, phase: str, *, on_result: Callable | None = None) -> list:
+        """``[function(item) for item in items]`` on ``executor``, each result saved in
+        ``out/checkpoints/<phase>/`` as it arrives: a resumed run does not run again the
+        tasks that finished before the kill. Results must be JSON data and numpy arrays, and
+        come back as read back (see :func:`~controlbasis.parallel.resumable_map`). The
+        runner removes ``out/checkpoints`` once the summary is written."""
+        return resumable_map(function, items, self.out / CHECKPOINTS / phase, self.executor,
+                             resume=self.resume, on_result=on_result)
 
 
 @dataclass(frozen=True)

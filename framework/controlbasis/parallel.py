@@ -12,21 +12,30 @@ running cluster, ``None`` starts a local instance of ``workers`` CPUs).
 
 Work is never nested: :func:`map_tasks` called inside a task (a seed of a sweep mapping its
 own trials) runs serially in that worker, so a pool never forks pools of its own.
+
+:func:`resumable_map` is :func:`map_tasks` whose finished results survive a kill: each is
+saved as it arrives, and a resumed call runs only the tasks without one.
 """
 
 from __future__ import annotations
 
 import argparse
 import concurrent.futures
+import json
 import multiprocessing
 import os
+import shutil
 import socket
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, TypeVar
 
-from .errors import ControlBasisError
+import numpy as np
+
+from .artifacts import read_json, read_npz, write_bytes, write_npz
+from .errors import ControlBasisError, ModelError
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -216,3 +225,126 @@ def map_tasks(
     if config.kind == "ray":
         return _ray_map(function, items, config, on_result)
     return _local_map(function, items, config, on_result)
+
+
+# --- results that survive a kill -------------------------------------------------------------
+
+TASKS_FORMAT = "controlbasis.tasks/1"
+
+
+def _plain(value: Any) -> Any:
+    """*value* as JSON data: tuples as lists, keys as strings, numpy as Python numbers."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _split_arrays(result: Any) -> tuple[Any, dict[str, np.ndarray]]:
+    """A dict result's top-level arrays (kept exactly, in NPZ) apart from the rest (JSON)."""
+    if not isinstance(result, Mapping):
+        return result, {}
+    arrays = {str(k): v for k, v in result.items() if isinstance(v, np.ndarray)}
+    return {k: v for k, v in result.items() if str(k) not in arrays}, arrays
+
+
+def _encode(result: Any) -> tuple[str, dict[str, np.ndarray]]:
+    rest, arrays = _split_arrays(result)
+    try:
+        # allow_nan: a task's inf or nan (an unreachable grasp's mu0) must come back as such.
+        return json.dumps({"result": _plain(rest), "arrays": sorted(arrays)}), arrays
+    except (TypeError, ValueError) as exc:
+        raise ControlBasisError(f"resumable_map: a task's result cannot be saved as JSON: {exc}") from None
+
+
+def _decode(text: str, arrays: dict[str, np.ndarray]) -> Any:
+    record = json.loads(text)
+    result = record["result"]
+    if record["arrays"]:
+        result.update({name: arrays[name] for name in record["arrays"]})
+    return result
+
+
+def _describe(function: Callable, n: int) -> dict:
+    return {"format": TASKS_FORMAT, "function": f"{function.__module__}.{function.__qualname__}", "tasks": n}
+
+
+def _saved_results(folder: Path, expected: dict) -> dict[int, Any]:
+    held = read_json(folder / "tasks.json")
+    if held != expected:
+        held = held if isinstance(held, dict) else {}
+        raise ControlBasisError(
+            f"{folder}: holds the results of {held.get('tasks')} tasks of {held.get('function')}, "
+            f"not of {expected['tasks']} tasks of {expected['function']}; remove it or run without resuming"
+        )
+    saved = {}
+    for path in folder.glob("*.json"):
+        if path.stem.isdigit():
+            arrays_path = path.with_suffix(".npz")
+            arrays = read_npz(arrays_path) if arrays_path.exists() else {}
+            try:
+                saved[int(path.stem)] = _decode(path.read_text(), arrays)
+            except (ValueError, KeyError, TypeError) as exc:
+                raise ModelError(f"{path}: not a saved task result: {exc}") from None
+    return saved
+
+
+def resumable_map(
+    function: Callable[[T], Any],
+    items: Iterable[T],
+    folder: str | os.PathLike,
+    config: ExecutorConfig | None = None,
+    *,
+    resume: bool,
+    on_result: Callable[[int, Any], None] | None = None,
+) -> list:
+    """:func:`map_tasks`, with each result saved in *folder* as it arrives, so that a run
+    killed midway loses only the tasks that were running.
+
+    With *resume*, the tasks whose result *folder* holds are not run again (the folder must
+    hold results of the same function and number of tasks); without it, *folder* is emptied
+    first. The caller makes sure the items are the same: with a run's seed and schedule
+    they are (``run_schedule.json`` guards a run folder). Result ``i`` is ``<i>.json``, with
+    the numpy arrays among a dict result's values in ``<i>.npz``, written before the JSON
+    that marks it done.
+
+    Results must be JSON data, numpy arrays and numpy scalars (non-finite floats allowed).
+    They are returned as read back, whether run now or saved before, so a resumed run and an
+    uninterrupted one see the same values: tuples become lists, dict keys strings, numpy
+    scalars and nested arrays Python numbers and lists; a dict's top-level arrays stay
+    arrays. *on_result(index, result)* sees every result, the saved ones first.
+    """
+    items = list(items)
+    folder = Path(folder)
+    expected = _describe(function, len(items))
+    saved: dict[int, Any] = {}
+    if resume and (folder / "tasks.json").exists():
+        saved = _saved_results(folder, expected)
+    else:
+        shutil.rmtree(folder, ignore_errors=True)
+        folder.mkdir(parents=True, exist_ok=True)
+        write_bytes(folder / "tasks.json", json.dumps(expected).encode())
+    out: list[Any] = [None] * len(items)
+    for i in sorted(saved):
+        out[i] = saved[i]
+        if on_result:
+            on_result(i, out[i])
+    pending = [i for i in range(len(items)) if i not in saved]
+
+    def arrived(k: int, result: Any) -> None:
+        i = pending[k]
+        text, arrays = _encode(result)
+        if arrays:
+            write_npz(folder / f"{i}.npz", **arrays)
+        write_bytes(folder / f"{i}.json", text.encode())
+        out[i] = _decode(text, arrays)
+        if on_result:
+            on_result(i, out[i])
+
+    map_tasks(function, [items[i] for i in pending], config, on_result=arrived)
+    return out

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import json
 import numbers
+import shutil
 import time
 from pathlib import Path
 
 from .artifacts import output_dir, read_json, write_json
 from .errors import ControlBasisError, ScheduleError, unknown_name
-from .experiment import RunContext
+from .experiment import CHECKPOINTS, RunContext
 from .kernel import Kernel
 from .parallel import ExecutorConfig
 from .schedule import Schedule, source_of
@@ -67,6 +68,7 @@ def run_schedule(
     adds its own figures. With *resume*, the experiment continues from the checkpoints it
     left in *out* and ends with the same summary as an uninterrupted run; *out* must hold a
     run of the same schedule and seed (``run_schedule.json``, see :func:`claim_run`).
+    ``out/checkpoints`` (:meth:`RunContext.map`) is removed once the summary is written.
     *executor* runs the experiment's independent work (default: *workers* local processes);
     every executor gives the same summary apart from ``timing``.
     """
@@ -108,4 +110,5 @@ def run_schedule(
         timing["probes_per_s"] = round(timing["probes"] / timing["wall_s"], 1)
     path = out / "summary.json"
     write_json(path, summary)
+    shutil.rmtree(out / CHECKPOINTS, ignore_errors=True)  # the finished tasks of an unfinished run
     return path

@@ -4,7 +4,7 @@ import json
 
 import pydantic
 import pytest
-from experiment_runs import run, without_timing
+from experiment_runs import kill_when_then_resume, run, without_timing
 
 from controlbasis_plugins.experiments.common import ControlModel
 from controlbasis_plugins.grasp.controller import ControllerParams
@@ -39,6 +39,19 @@ def test_same_seed_same_summary_and_workers_do_not_matter(reduce, tmp_path):
     assert json.dumps(without_timing(first), sort_keys=True) == json.dumps(without_timing(second), sort_keys=True)
     other = run(path, tmp_path / "c", seed=1)
     assert without_timing(other) != without_timing(first)
+
+
+def test_a_run_killed_mid_phase_resumes_its_finished_trials_to_the_uninterrupted_result(reduce, tmp_path):
+    path = reduce("native", evaluation=60)
+    reference = run(path, tmp_path / "reference")
+    saved = tmp_path / "killed" / "checkpoints" / "native_trials"
+
+    def ten_trials_saved(out):
+        return saved.is_dir() and len([p for p in saved.glob("*.json") if p.stem.isdigit()]) >= 10
+
+    resumed = kill_when_then_resume(path, tmp_path / "killed", ten_trials_saved)
+    assert json.dumps(without_timing(resumed), sort_keys=True) == json.dumps(without_timing(reference), sort_keys=True)
+    assert not (tmp_path / "killed" / "checkpoints").exists()  # removed with the summary written
 
 
 def test_the_control_table_reaches_the_grasp_controllers():

@@ -26,7 +26,6 @@ from controlbasis.artifacts import read_json, write_json
 from controlbasis.experiment import RunContext
 from controlbasis.kernel import Kernel
 from controlbasis.learning.qlearning import BoltzmannSchedule, QLearner
-from controlbasis.parallel import map_tasks
 
 from ..haptic.context_graph import ContextGraph, draw_phase_portrait
 from ..haptic.models import ModelSet, build_models
@@ -107,7 +106,7 @@ def build_phase(context: RunContext, basis, families, world_config, params) -> M
                 keys.append((c.name, family))
                 replay_order.append((s.index, fi, ci))
     with progress_bar(len(tasks), "model epochs", context.progress) as bar:
-        runs = map_tasks(model_epoch, tasks, context.executor, on_result=lambda i, r: bar.update())
+        runs = context.map(model_epoch, tasks, "model_epochs", on_result=lambda i, r: bar.update())
     datasets: dict[str, list[np.ndarray]] = {c.name: [] for c in basis}
     tags: dict[str, list[str]] = {c.name: [] for c in basis}
     scores: dict[str, dict[str, list[float]]] = {c.name: {f: [] for f in families} for c in basis}
@@ -219,7 +218,7 @@ def haptic_stop_phase(context: RunContext, world_config, families) -> frozenset[
     tasks = [(schedule, world_config, models_path, params, s, params.fixed_order)
              for s in setups(context.seed, "train", n, families)]
     with progress_bar(len(tasks), "haptic stop rule", context.progress) as bar:
-        runs = map_tasks(haptic_stop_trial, tasks, context.executor, on_result=lambda i, r: bar.update())
+        runs = context.map(haptic_stop_trial, tasks, "haptic_stop", on_result=lambda i, r: bar.update())
     stop = stop_states_of([v for run in runs for v in run["visited"]])
     write_json(path, {"trials": n, "order": list(params.fixed_order), "stop_states": sorted(stop),
                       "probes": sum(run["probes"] for run in runs)})
@@ -265,7 +264,7 @@ def evaluate_phase(context: RunContext, world_config, learner: QLearner, familie
     tasks = [(schedule, world_config, models_path, params, learner_json, s, params.fixed_order, stop)
              for s in trial_setups]
     with progress_bar(len(tasks), "evaluation", context.progress) as bar:
-        return map_tasks(evaluation_trial, tasks, context.executor, on_result=lambda i, r: bar.update())
+        return context.map(evaluation_trial, tasks, "evaluation", on_result=lambda i, r: bar.update())
 
 
 # --- the experiment --------------------------------------------------------------------------

@@ -13,7 +13,6 @@ from __future__ import annotations
 from pydantic import Field
 
 from controlbasis.experiment import RunContext
-from controlbasis.parallel import map_tasks
 
 from .common import ControlModel, WorldModel, _Strict, score_of, stats
 from .figures import phase_portraits, score_histograms
@@ -51,7 +50,7 @@ def run_trials(context: RunContext, world_config: WorldConfig, trial_setups: lis
     timeout = context.schedule.trials.timeout_probes
     tasks = [(world_config, s, controllers, control, timeout, betas) for s in trial_setups]
     with progress_bar(len(tasks), "native trials", context.progress) as bar:
-        return map_tasks(native_trial, tasks, context.executor, on_result=lambda i, r: bar.update())
+        return context.map(native_trial, tasks, "native_trials", on_result=lambda i, r: bar.update())
 
 
 def run(context: RunContext) -> dict:

@@ -35,7 +35,6 @@ from pydantic import Field
 from controlbasis.artifacts import write_bytes, write_json
 from controlbasis.errors import SupervisorError
 from controlbasis.experiment import RunContext
-from controlbasis.parallel import map_tasks
 
 from .common import WorldModel, _Strict, score_of, stats
 from .figures import score_histograms
@@ -203,8 +202,7 @@ def run(context: RunContext) -> dict:
     tasks = [(schedule, world_config, models_path, params.haptic, training["learner"].to_json(), str(learner_path.resolve()),
               camera, s, list(basis.names), context.seed) for s in trial_setups]
     with progress_bar(len(tasks), "compound evaluation", context.progress) as bar:
-        results = map_tasks(compound_trial, tasks, context.executor,
-                            on_result=lambda i, r: bar.update())
+        results = context.map(compound_trial, tasks, "compound", on_result=lambda i, r: bar.update())
     timing["compound_s"] = time.perf_counter() - started
     return summarise(context, results, families, stages, models, training, wrong, timing)
 

@@ -263,7 +263,7 @@ def run(context: RunContext) -> dict:
     if params.oracle:
         jobs = [(settings, obj, f"{s.phase}/oracle", s.index) for s, obj in zip(trial_setups, objects)]
         with progress_bar(len(jobs), "oracle labels", context.progress) as bar:
-            oracles = map_tasks(oracle_task, jobs, context.executor, on_result=lambda i, r: bar.update())
+            oracles = context.map(oracle_task, jobs, "oracle_labels", on_result=lambda i, r: bar.update())
     tasks, recommendations = [], []
     for setup, obj, oracle in zip(trial_setups, objects, oracles):
         image = object_image(obj, camera, trial_rng(context.seed, f"{setup.phase}/image", setup.index))
@@ -279,8 +279,7 @@ def run(context: RunContext) -> dict:
             conditions.append(("oracle", tuple(oracle[0]), oracle[1]))
         tasks.append((world_config, setup, obj, conditions, control, timeout, params.beta))
     with progress_bar(len(tasks), "visual grasping", context.progress) as bar:
-        results = map_tasks(grasp_trial, tasks, context.executor,
-                            on_result=lambda i, r: bar.update())
+        results = context.map(grasp_trial, tasks, "grasping", on_result=lambda i, r: bar.update())
     timing["grasping_s"] = time.perf_counter() - started
     return summarise(context, data, cv, trained, learner, trial_setups, recommendations, results, timing)
 

@@ -47,6 +47,7 @@ import hashlib
 import json
 import math
 import os
+import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,7 +58,7 @@ from pydantic import Field
 
 from controlbasis.artifacts import read_json, read_npz, write_json, write_npz
 from controlbasis.errors import ModelError
-from controlbasis.parallel import ExecutorConfig, map_tasks
+from controlbasis.parallel import ExecutorConfig, resumable_map
 
 from ..grasp.controller import ALGORITHM as CONTROLLER_ALGORITHM
 from ..grasp.controller import ControllerParams
@@ -303,6 +304,8 @@ def candidate_yaws(n: int) -> np.ndarray:
 def build_data(settings: DataSettings, *, workers: int = 1, progress: bool = False) -> tuple[VisualDataSet, bool]:
     """The labelled data set of *settings*: loaded from the cache, or made and cached.
 
+    Objects are labelled into ``<cache folder>.partial`` as they finish, so an interrupted
+    build continues where it stopped (the folder's name is the settings' key).
     Returns ``(data, loaded)``; *loaded* is True when the cache already held it."""
     folder = settings.cache_folder()
     if (folder / "labels.json").exists():
@@ -310,8 +313,10 @@ def build_data(settings: DataSettings, *, workers: int = 1, progress: bool = Fal
     tasks = [(settings, family, i) for family, n in settings.data.objects.items() for i in range(n)]
     if not tasks:
         raise ModelError("the visual data set is empty: give data.objects at least one object")
+    partial = folder.with_name(folder.name + ".partial")
     with progress_bar(len(tasks), "visual data", progress) as bar:
-        rows = map_tasks(label_object, tasks, ExecutorConfig("local", workers), on_result=lambda i, r: bar.update())
+        rows = resumable_map(label_object, tasks, partial, ExecutorConfig("local", workers), resume=True,
+                             on_result=lambda i, r: bar.update())
     data = VisualDataSet(
         images=np.stack([r["image"] for r in rows]).astype(np.float32),
         candidate_yaws=candidate_yaws(settings.data.candidates),
@@ -321,6 +326,7 @@ def build_data(settings: DataSettings, *, workers: int = 1, progress: bool = Fal
         camera_yaw=settings.camera.yaw,
     )
     save_data(folder, settings, data)
+    shutil.rmtree(partial, ignore_errors=True)
     return data, False
 
 
