@@ -2,6 +2,7 @@
 and a reduced run of schedules/visual_context.toml (summary fields, figures)."""
 
 import dataclasses
+import functools
 import json
 import math
 import types
@@ -138,6 +139,33 @@ def test_data_is_labelled_cached_and_loaded_not_recomputed(tmp_path, monkeypatch
     assert tiny_settings(str(tmp_path / "here"), triangles="equilateral").key() != settings.key()
     # The default triangles keep the key data sets had before the option existed.
     assert "triangles" not in settings.describe()["data"]
+
+
+def test_an_interrupted_labelling_continues_where_it_stopped(tmp_path, monkeypatch):
+    reference, _ = build_data(tiny_settings(str(tmp_path / "reference")))
+    settings = tiny_settings(str(tmp_path / "here"))
+    label_object, labelled = visual_data.label_object, []
+
+    @functools.wraps(label_object)
+    def killed_at_the_third(task):
+        if len(labelled) == 2:
+            raise KeyboardInterrupt  # as a kill: nothing after it runs
+        labelled.append(task[1:])
+        return label_object(task)
+
+    monkeypatch.setattr(visual_data, "label_object", killed_at_the_third)
+    with pytest.raises(KeyboardInterrupt):
+        build_data(settings)
+    assert not (settings.cache_folder() / "labels.json").exists()
+    labelled.clear()
+    monkeypatch.setattr(visual_data, "label_object", functools.wraps(label_object)(
+        lambda task: labelled.append(task[1:]) or label_object(task)))
+    data, loaded = build_data(settings)
+    assert not loaded and len(labelled) == 1  # the two labelled before the kill were kept
+    assert data.labels == reference.labels
+    np.testing.assert_array_equal(data.images, reference.images)
+    np.testing.assert_array_equal(data.scores, reference.scores)
+    assert not settings.cache_folder().with_name(settings.cache_folder().name + ".partial").exists()
 
 
 def test_default_cache_folder_is_the_environment_variable(cache):
