@@ -73,9 +73,11 @@ def cb_experiments() -> list[ExperimentSpec]:
     """Contribute experiment kinds that ``controlbasis run`` can execute.
 
     A schedule names its kind in ``experiment = "..."``; the spec's parameter model
-    validates the schedule's ``[parameters]`` table, and its ``run`` function receives the
-    kernel, the schedule, the output directory and the resume flag, and returns the
-    summary dictionary written to ``DIR/summary.json``.
+    validates the schedule's ``[parameters]`` table, and its ``run`` function receives a
+    :class:`~controlbasis.experiment.RunContext` (the kernel, the schedule, the validated
+    parameters, the output directory, the seed, the resume flag and the executor) and
+    returns the summary dictionary written to ``DIR/summary.json``. Independent trials run
+    with ``context.map`` are saved as they finish, so a resumed run does not repeat them.
 
     :return: a list of :class:`~controlbasis.experiment.ExperimentSpec`.
     """
