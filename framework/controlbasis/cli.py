@@ -51,7 +51,8 @@ def cmd_plugins(args: argparse.Namespace) -> int:
     manager = kernel.plugin_manager
     rows = []
     for name, plugin in manager.list_name_plugin():
-        rows.append({"name": name, "description": describe(manager, plugin), "contributes": contributions(manager, plugin)})
+        rows.append({"name": name, "description": describe(manager, plugin),
+                     "contributes": contributions(manager, plugin)})
     if args.json:
         print(json.dumps(rows, indent=2))
         return 0
@@ -72,7 +73,8 @@ def cmd_basis(args: argparse.Namespace) -> int:
     print(f"control basis of {basis.robot!r}: {len(basis)} controllers")
     for c in basis:
         print(f"  {c.name:<24} potential={c.potential} sensors={','.join(c.sensors)} effectors={','.join(c.effectors)}")
-        print(f"  {'':<24} events: {c.start_event} (c), {c.stop_event} (c), {c.converged_event} (u), {c.failed_event} (u)")
+        print(f"  {'':<24} events: {c.start_event} (c), {c.stop_event} (c), "
+              f"{c.converged_event} (u), {c.failed_event} (u)")
     return 0
 
 

@@ -60,7 +60,8 @@ class RobotModel(_Strict):
         effector_names = [e.name for e in self.effectors]
         for sensor in self.sensors:
             if sensor.effector is not None and sensor.effector not in effector_names:
-                raise ValueError(unknown_name("effector", sensor.effector, effector_names, where=f"sensor {sensor.name!r}"))
+                raise ValueError(unknown_name("effector", sensor.effector, effector_names,
+                                              where=f"sensor {sensor.name!r}"))
         return self
 
 

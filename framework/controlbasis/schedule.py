@@ -120,8 +120,14 @@ class Learning(_Strict):
     initial_q: float = 0.0
     sample_average: bool = False
     step_exponent: float = Field(default=1.0, gt=0.5, le=1)
-    trace_decay: float = Field(default=0.0, ge=0, le=1, description="lambda of Watkins's Q(lambda); 0: one-step Q-learning")
-    double: bool = Field(default=False, description="double Q-learning: two tables, one picks the next action, the other values it")
+    trace_decay: float = Field(
+        default=0.0, ge=0, le=1,
+        description="lambda of Watkins's Q(lambda); 0: one-step Q-learning",
+    )
+    double: bool = Field(
+        default=False,
+        description="double Q-learning: two tables, one picks the next action, the other values it",
+    )
 
     @model_validator(mode="after")
     def _exponent_needs_sample_average(self) -> "Learning":

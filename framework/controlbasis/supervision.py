@@ -172,7 +172,9 @@ def _exclusive_spec(effector: str, users: list[ControllerSpec]) -> Automaton:
     return build_automaton(f"exclusive {effector}", events, "free", states, transitions, reset_to="free")
 
 
-def _release_spec(effectors: list[str], users: dict[str, list[ControllerSpec]], count: int, basis: ControlBasis) -> Automaton:
+def _release_spec(
+    effectors: list[str], users: dict[str, list[ControllerSpec]], count: int, basis: ControlBasis
+) -> Automaton:
     controllers = [c for c in basis if any(e in users for e in c.effectors)]
     events = {c.start_event: True for c in controllers} | {release_event(e): True for e in effectors}
     label = lambda s: "{" + ",".join(sorted(s)) + "}"  # noqa: E731
@@ -189,7 +191,12 @@ def _release_spec(effectors: list[str], users: dict[str, list[ControllerSpec]], 
                 seen.add(nxt)
                 frontier.append(nxt)
     return build_automaton(
-        f"release needs {count} engaged", events, label(initial), [label(s) for s in seen], transitions, reset_to=label(initial)
+        f"release needs {count} engaged",
+        events,
+        label(initial),
+        [label(s) for s in seen],
+        transitions,
+        reset_to=label(initial),
     )
 
 
@@ -256,12 +263,22 @@ def synthesise(schedule: Schedule, basis: ControlBasis) -> Synthesis:
         if isinstance(rule, ExclusiveEffectors):
             specs += [_exclusive_spec(e, cs) for e, cs in users.items() if len(cs) > 1]
         elif isinstance(rule, MaxRunning):
-            specs.append(_status_spec(f"at most {rule.count} running", list(basis), lambda s, n=rule.count: s.count(RUNNING) <= n))
+            specs.append(
+                _status_spec(
+                    f"at most {rule.count} running",
+                    list(basis),
+                    lambda s, n=rule.count: s.count(RUNNING) <= n,
+                )
+            )
         elif isinstance(rule, MinEngagedForRelease):
             specs.append(_release_spec(sorted(users), users, rule.count, basis))
         elif isinstance(rule, ForbidTogether):
             group = sorted({n for p in rule.controllers for n in match_controllers(p, basis.names)})
-            specs.append(_status_spec(f"forbid {group}", [basis[n] for n in group], lambda s: s.count(RUNNING) < len(s)))
+            specs.append(
+                _status_spec(
+                    f"forbid {group}", [basis[n] for n in group], lambda s: s.count(RUNNING) < len(s)
+                )
+            )
         elif isinstance(rule, Precedes):
             first = [basis[n] for n in match_controllers(rule.first, basis.names)]
             then = [basis[n] for p in rule.then for n in match_controllers(p, basis.names)]

@@ -80,8 +80,10 @@ class BarrettHand:
             self.flex_range = (float(flex.getPositionLowerLimit()), float(flex.getPositionUpperLimit()))
             spread = sk.getDof("1_spread")
             self.spread_range = (float(spread.getPositionLowerLimit()), float(spread.getPositionUpperLimit()))
-            self.spread_axes = {f: np.asarray(sk.getJoint(f"{f}_spread").getTransformFromParentBodyNode().translation(), float)
-                                for f in _SPREAD_FINGERS}
+            self.spread_axes = {}
+            for f in _SPREAD_FINGERS:
+                mount = sk.getJoint(f"{f}_spread").getTransformFromParentBodyNode()
+                self.spread_axes[f] = np.asarray(mount.translation(), float)
         except (AttributeError, IndexError) as exc:
             raise RobotError(f"{urdf}: not a Barrett BH8-style hand ({exc})") from exc
         self.tip_surface = SphereTip(tuple(self.tip_offset), self.tip_radius)
@@ -336,16 +338,19 @@ class BarrettWorld(TrialWorld):
         if finger not in _SPREAD_FINGERS:
             # The thumb's plane is the hand's xz plane: it can only re-close where it is.
             if abs(delta[1]) > 0.1 * np.linalg.norm(delta) + 1e-9:
-                return ProbeResult(finger, ProbeOutcome.UNREACHABLE, reading, f"finger {finger} has no lateral degree of freedom")
+                return ProbeResult(finger, ProbeOutcome.UNREACHABLE, reading,
+                                   f"finger {finger} has no lateral degree of freedom")
             turn = 0.0
         else:
             turn = self._spread_change(finger, reading.position + delta, reading.position)
         spread = self._spread + turn
         low, high = self.hand.spread_range
         if not low - 1e-9 <= spread <= high + 1e-9:
-            return ProbeResult(finger, ProbeOutcome.UNREACHABLE, reading, "the spread would leave its range (0-180 degrees)")
+            return ProbeResult(finger, ProbeOutcome.UNREACHABLE, reading,
+                               "the spread would leave its range (0-180 degrees)")
         snapshot = self._snapshot()
-        riders = [f for f in _SPREAD_FINGERS if f != finger and turn != 0.0 and self._state.get(f) and self._state[f].engaged]
+        riders = [f for f in _SPREAD_FINGERS
+                  if f != finger and turn != 0.0 and self._state.get(f) and self._state[f].engaged]
         lifted = {}
         for f in (finger, *riders):
             lifted[f] = max(self.hand.flex_range[0], self._state[f].q - self.probe_lift)

@@ -80,7 +80,8 @@ class BiSightHead:
             self.threshold = float(p["segment_threshold"])
             self.fixations = int(p["fixations"])
         except (KeyError, TypeError, ValueError) as exc:
-            raise RobotError(f"{self.robot.directory / 'robot.toml'}: [parameters] incomplete or malformed ({exc!r})") from exc
+            raise RobotError(f"{self.robot.directory / 'robot.toml'}: "
+                             f"[parameters] incomplete or malformed ({exc!r})") from exc
         self.pan = self.tilt = self.left_vergence = self.right_vergence = 0.0
 
     def _head_axes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -109,7 +110,8 @@ class BiSightHead:
         for vergence, position in zip((self.left_vergence, self.right_vergence), self.camera_positions()):
             axis = math.cos(vergence) * forward + math.sin(vergence) * left
             rotation = _camera_rotation(axis, up)
-            out.append(OrientedCamera(intrinsics=self.intrinsics, position=tuple(position), orientation=tuple(rotation.ravel()),
+            out.append(OrientedCamera(intrinsics=self.intrinsics, position=tuple(position),
+                                      orientation=tuple(rotation.ravel()),
                                       noise_std=self.noise_std, blur_sigma=self.blur_sigma,
                                       background_level=self.background_level))
         return out[0], out[1]

@@ -61,7 +61,9 @@ class FingerKinematics:
     def within_limits(self, q: tuple[float, float, float]) -> bool:
         return all(lo - _LIMIT_TOLERANCE <= v <= hi + _LIMIT_TOLERANCE for v, lo, hi in zip(q, self.lower, self.upper))
 
-    def ik(self, p: np.ndarray, q_ref: tuple[float, float, float] | None = None) -> tuple[tuple[float, float, float] | None, str]:
+    def ik(
+        self, p: np.ndarray, q_ref: tuple[float, float, float] | None = None
+    ) -> tuple[tuple[float, float, float] | None, str]:
         """Joint angles placing the fingertip centre at *p* (hand frame), or None and why.
 
         Of the up to four solutions (joint 1 facing or turned away, elbow either way) within
@@ -76,7 +78,8 @@ class FingerKinematics:
         reach2 = radial * radial + vz * vz
         c3 = (reach2 - self.l2 * self.l2 - self.l3 * self.l3) / (2.0 * self.l2 * self.l3)
         if c3 > 1.0 + 1e-12 or c3 < -1.0 - 1e-12:
-            return None, f"finger {self.name}: target {math.sqrt(reach2) * 100:.1f} cm from joint 1 is outside the workspace"
+            return None, (f"finger {self.name}: target {math.sqrt(reach2) * 100:.1f} cm from joint 1 "
+                          "is outside the workspace")
         q3_abs = math.acos(max(-1.0, min(1.0, c3)))
         q1_facing = math.atan2(by, bx) if radial > 1e-12 else q_ref[0]
         best, best_cost = None, math.inf
@@ -130,7 +133,8 @@ class SalisburyHand:
         for j, axis in ((j1, (0, 0, 1)), (j2, (0, 1, 0)), (j3, (0, 1, 0))):
             if not np.allclose(j.getAxis(), axis):
                 raise RobotError(f"finger {f}: joint {j.getName()} must turn about {axis}, not {j.getAxis()}")
-        if not (np.allclose(m1[2, :3], [0, 0, 1]) and np.allclose(j2.getTransformFromParentBodyNode().matrix(), np.eye(4))):
+        if not (np.allclose(m1[2, :3], [0, 0, 1])
+                and np.allclose(j2.getTransformFromParentBodyNode().matrix(), np.eye(4))):
             raise RobotError(f"finger {f}: joint 1 must turn about the palm normal, with joint 2 on its axis")
         t3 = j3.getTransformFromParentBodyNode().matrix()[:3, 3]
         tt = tip.getTransformFromParentBodyNode().matrix()[:3, 3]

@@ -193,7 +193,9 @@ def in_new_pose(obj: ObjectSpec, rng: np.random.Generator) -> ObjectSpec:
     table as :func:`sample_object` draws them, from *rng*."""
     yaw = rng.uniform(0.0, 2.0 * math.pi)
     x, y = rng.uniform(-POSITION_JITTER, POSITION_JITTER, size=2)
-    return ObjectSpec(obj.family, dict(obj.dimensions), _pose(yaw, x, y, obj.height / 2.0), obj.symmetry_order, obj.polygon)
+    return ObjectSpec(
+        obj.family, dict(obj.dimensions), _pose(yaw, x, y, obj.height / 2.0), obj.symmetry_order, obj.polygon
+    )
 
 
 def cylinder(radius: float, height: float, yaw: float = 0.0, xy: tuple[float, float] = (0.0, 0.0)) -> ObjectSpec:

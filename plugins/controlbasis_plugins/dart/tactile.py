@@ -52,7 +52,8 @@ class TactileSensor:
         position = np.array(position, dtype=float)  # a copy: the reading is frozen
         normal = np.asarray(normal, dtype=float)
         if position.shape != (3,) or normal.shape != (3,):
-            raise SensorError(f"tactile_{finger}: contact position and normal must be (3,), got {position.shape}, {normal.shape}")
+            raise SensorError(f"tactile_{finger}: contact position and normal must be (3,), "
+                              f"got {position.shape}, {normal.shape}")
         if not (np.all(np.isfinite(position)) and np.all(np.isfinite(normal))):
             raise SensorError(f"tactile_{finger}: corrupt contact (non-finite) position={position} normal={normal}")
         length = math.sqrt(float(normal @ normal))

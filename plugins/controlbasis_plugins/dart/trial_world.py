@@ -291,7 +291,11 @@ class TrialWorld(abc.ABC):
             raise EffectorError(unknown_name("preshape", preshape, self.preshapes))
         if not math.isfinite(theta_h):
             raise EffectorError(f"theta_h must be finite, got {theta_h!r}")
-        origin = np.array([0.0, 0.0, self.wrist_height]) if wrist_position is None else np.asarray(wrist_position, float)
+        origin = (
+            np.array([0.0, 0.0, self.wrist_height])
+            if wrist_position is None
+            else np.asarray(wrist_position, float)
+        )
         if origin.shape != (3,) or not np.all(np.isfinite(origin)):
             raise EffectorError(f"wrist_position must be a finite (3,) array, got {wrist_position!r}")
         top = obj.pose[2, 3] + obj.height / 2.0
@@ -352,7 +356,9 @@ class TrialWorld(abc.ABC):
         finger, or ""."""
         if self._link_groups[finger].collide(self._object_group, self._collision_option, self._collision_result):
             return f"finger {finger}'s links would pass through the object"
-        if self._finger_groups[finger].collide(self._other_groups[finger], self._collision_option, self._collision_result):
+        if self._finger_groups[finger].collide(
+            self._other_groups[finger], self._collision_option, self._collision_result
+        ):
             return f"finger {finger} would collide with another finger"
         return ""
 

@@ -28,7 +28,10 @@ from .hand import hand_rotation
 def _dh(a: float, alpha: float, d: float, theta: float) -> np.ndarray:
     """Standard DH: Rz(theta) Tz(d) Tx(a) Rx(alpha)."""
     ct, st, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
-    return np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]])
+    return np.array([[ct, -st * ca, st * sa, a * ct],
+                     [st, ct * ca, -ct * sa, a * st],
+                     [0.0, sa, ca, d],
+                     [0.0, 0.0, 0.0, 1.0]])
 
 
 @dataclass
@@ -66,9 +69,11 @@ class WAMArm:
             self.orientation_tolerance = math.radians(float(p["orientation_tolerance"]))
             self.orientation_weight = float(p["orientation_weight"])
         except (KeyError, TypeError, ValueError) as exc:
-            raise RobotError(f"{self.robot.directory / 'robot.toml'}: [parameters] incomplete or malformed ({exc!r})") from exc
+            raise RobotError(f"{self.robot.directory / 'robot.toml'}: "
+                             f"[parameters] incomplete or malformed ({exc!r})") from exc
         if not all(len(v) == 7 for v in (self.a, self.alpha, self.d, self.lower, self.upper, self.home)):
-            raise RobotError(f"{self.robot.directory / 'robot.toml'}: the WAM needs 7 DH rows, limits and a 7-joint home")
+            raise RobotError(f"{self.robot.directory / 'robot.toml'}: "
+                             "the WAM needs 7 DH rows, limits and a 7-joint home")
 
     def frames(self, q: np.ndarray) -> list[np.ndarray]:
         """World poses of the base, joints 2..7's frames, the flange and the palm (9 poses):
@@ -130,5 +135,7 @@ class WAMArm:
             q = np.clip(q + step, self.lower, self.upper)
             path.append(q.copy())
         _, e_pos, _, angle = self._error(q, np.asarray(target, float), goal)
-        status = "converged" if np.linalg.norm(e_pos) <= self.tolerance and angle <= self.orientation_tolerance else "failed"
+        status = ("converged"
+                  if np.linalg.norm(e_pos) <= self.tolerance and angle <= self.orientation_tolerance
+                  else "failed")
         return q, ReachResult(status, self.cycles, float(np.linalg.norm(e_pos)), angle, path)

@@ -80,7 +80,8 @@ class GraspWorld(TrialWorld):
             self.probe_lift = float(params["probe_lift"])
             self.probe_reach = float(params["probe_reach"])
             preshapes = {
-                name: {str(f): math.radians(float(a)) for f, a in angles.items()} for name, angles in params["preshapes"].items()
+                name: {str(f): math.radians(float(a)) for f, a in angles.items()}
+                for name, angles in params["preshapes"].items()
             }
         hand = SalisburyHand(robot.urdf_path, finger_labels(robot))
         super().__init__(robot, hand, preshapes, position_noise=position_noise, normal_noise=normal_noise, rng=rng)
@@ -145,7 +146,15 @@ class GraspWorld(TrialWorld):
             centre = start + travelled * direction
         return None, f"no surface within the approach range ({reach * 100:.1f} cm)", first[0], first[1]
 
-    def _segment_clear(self, lower0: float, slope0: float, start: np.ndarray, end: np.ndarray, d_end: float, p_end: np.ndarray) -> bool:
+    def _segment_clear(
+        self,
+        lower0: float,
+        slope0: float,
+        start: np.ndarray,
+        end: np.ndarray,
+        d_end: float,
+        p_end: np.ndarray,
+    ) -> bool:
         """Whether the fingertip sphere sweeps from *start* to *end* (world) without touching
         the convex object. D(t), the sphere's distance along the segment, is convex; it lies
         above the line ``lower0 + slope0 t`` (a supporting-plane bound at the start) and above
@@ -184,7 +193,9 @@ class GraspWorld(TrialWorld):
         normal = normal / math.sqrt(float(normal @ normal))
         rot, origin = self.hand.rotation, self.hand.origin
         reading = self.sensor.sense(finger, rot.T @ (point - origin), rot.T @ normal)
-        state.q, state.engaged, state.centre, state.point, state.normal, state.reading = q, True, centre, point, normal, reading
+        state.q, state.engaged, state.centre, state.point, state.normal, state.reading = (
+            q, True, centre, point, normal, reading
+        )
         return reading
 
     def _final_pose_blocked(self, finger: str, state: FingerState, q) -> str:

@@ -46,14 +46,27 @@ class HapticParameters(_Strict):
     delta: float = Field(default=0.5, gt=0, description="model redundancy threshold (normalised)")
     membership_threshold: float = Field(default=0.15, gt=0, le=1)
     membership_floor: float = Field(default=1e-4, gt=0, lt=1)
-    membership_hazard: float = Field(default=0.0, ge=0, lt=1, description="chance per probe that the trajectory moves to another model")
+    membership_hazard: float = Field(
+        default=0.0, ge=0, lt=1,
+        description="chance per probe that the trajectory moves to another model",
+    )
     checkpoint_every: int = Field(default=100, ge=1)
     fixed_order: tuple[str, ...] = ("grasp(T,1)", "grasp(T,2)", "grasp(1,2)", "grasp(T,1,2)")
     pass_score: float = Field(default=0.7, ge=0, le=1)
-    haptic_stop_trials: int = Field(default=400, ge=0, description="training trials of the fixed-order policy that stops on haptic states (0: no such baseline)")
+    haptic_stop_trials: int = Field(
+        default=400, ge=0,
+        description="training trials of the fixed-order policy that stops on haptic states "
+                    "(0: no such baseline)",
+    )
     window: int = Field(default=10, ge=1)
-    decide_on_pattern: bool = Field(default=True, description="decision points at membership changes, not only at convergence")
-    replay_model_epochs: bool = Field(default=False, description="the model-building epochs are also the learner's first experience")
+    decide_on_pattern: bool = Field(
+        default=True,
+        description="decision points at membership changes, not only at convergence",
+    )
+    replay_model_epochs: bool = Field(
+        default=False,
+        description="the model-building epochs are also the learner's first experience",
+    )
 
 
 # --- per-process state (worlds, sessions) ------------------------------------------------

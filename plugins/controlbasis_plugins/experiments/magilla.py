@@ -48,7 +48,8 @@ def _learned_policy(params, hand, session, timeout):
 
     folder = Path(params.policy_run)
     models = ModelSet.load(folder / "models.json")
-    q_table = QLearner.from_json(read_json(folder / "checkpoint.json").get("learner"), where=str(folder / "checkpoint.json"))
+    q_table = QLearner.from_json(read_json(folder / "checkpoint.json").get("learner"),
+                                 where=str(folder / "checkpoint.json"))
     p = params.policy
     runner = HapticPolicyRunner(hand, session, models, p.control.params(), threshold=p.membership_threshold,
                                 floor=p.membership_floor, beta=params.beta, timeout=timeout,
@@ -179,7 +180,8 @@ def run(context: RunContext) -> dict:
     basis = context.kernel.basis(robot)
     reach_names = [c.name for c in basis if c.potential == "hand_target_distance"]
     if not reach_names:
-        raise ScheduleError(f"{schedule.name}: robot {robot.name!r} has no reach controller (needs a stereo sensor and an arm)")
+        raise ScheduleError(f"{schedule.name}: robot {robot.name!r} has no reach controller "
+                            "(needs a stereo sensor and an arm)")
     grasp = basis[params.grasp_controller]
     reach_name = reach_names[0]
     world_config = WorldModel.model_validate(schedule.world)
@@ -259,7 +261,8 @@ def run(context: RunContext) -> dict:
         "trials": len(rows),
         "reach": {
             "success_rate": round(float(np.mean([r["reach_success"] for r in rows])), 6) if rows else None,
-            "converged_rate": round(float(np.mean([r["reach_status"] == "converged" for r in rows])), 6) if rows else None,
+            "converged_rate": (round(float(np.mean([r["reach_status"] == "converged" for r in rows])), 6)
+                               if rows else None),
             "mean_error_m": round(float(errors.mean()), 6) if rows else None,
             "max_error_m": round(float(errors.max()), 6) if rows else None,
             "mean_stereo_error_m": round(float(np.mean([r["stereo_error_m"] for r in rows])), 6) if rows else None,
@@ -267,7 +270,8 @@ def run(context: RunContext) -> dict:
         },
         "grasp_blocked_before_reach": all(r["grasp_blocked_before_reach"] for r in rows),
         "grasp": stats(scores, [r["probes"] for r in rows]),
-        "per_object": {f: stats([r["score"] for r in rows if r["family"] == f], [r["probes"] for r in rows if r["family"] == f])
+        "per_object": {f: stats([r["score"] for r in rows if r["family"] == f],
+                                [r["probes"] for r in rows if r["family"] == f])
                        for f in families},
         "trials_detail": rows,
         "figures": sorted(p.name for p in (context.out / "figures").glob("*.png")),

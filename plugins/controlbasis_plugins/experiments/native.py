@@ -46,7 +46,8 @@ def native_trial(task: tuple) -> dict:
     return out
 
 
-def run_trials(context: RunContext, world_config: WorldConfig, trial_setups: list[TrialSetup], controllers, control, betas):
+def run_trials(context: RunContext, world_config: WorldConfig, trial_setups: list[TrialSetup],
+               controllers, control, betas):
     timeout = context.schedule.trials.timeout_probes
     tasks = [(world_config, s, controllers, control, timeout, betas) for s in trial_setups]
     with progress_bar(len(tasks), "native trials", context.progress) as bar:
@@ -85,14 +86,16 @@ def summarise(context, results, controllers, families, params, betas) -> dict:
         "evaluation": {"native": stats(*chosen())},
         "per_object": {f: {"native": stats(*chosen(f))} for f in families},
         "per_controller": {
-            n: {f: {"frac_above_0_7": stats(*alone(n, f))["frac_above_0_7"], "mean_score": stats(*alone(n, f))["mean_score"]}
+            n: {f: {"frac_above_0_7": stats(*alone(n, f))["frac_above_0_7"],
+                    "mean_score": stats(*alone(n, f))["mean_score"]}
                 for f in families} | {"all": stats(*alone(n))}
             for n in names
         },
         "beta_study": {
             str(b): {
                 "native": stats(*chosen(b=str(b)))["frac_above_0_7"],
-                "per_controller": {n: {f: stats(*alone(n, f, str(b)))["frac_above_0_7"] for f in families} for n in names},
+                "per_controller": {n: {f: stats(*alone(n, f, str(b)))["frac_above_0_7"] for f in families}
+                                   for n in names},
             }
             for b in betas
         },

@@ -85,7 +85,8 @@ class HapticPolicyRunner:
             if not learner.has_state(state):
                 # Outside all experience: behave natively (keep the running controller,
                 # stop at its attractor) rather than act on untrained values.
-                return actions[0] if state != START and state[2] == "running" else TERMINATE if state != START else actions[0]
+                return (actions[0] if state != START and state[2] == "running"
+                        else TERMINATE if state != START else actions[0])
             return learner.greedy(state, actions)
 
         # With a trace (Q(lambda)) the episode is backed up when it ends, else step by step.

@@ -57,7 +57,8 @@ def _merged(base: dict, update: dict) -> dict:
     """*base* with *update* merged in, table by table."""
     out = dict(base)
     for key, value in update.items():
-        out[key] = _merged(out.get(key, {}), value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+        out[key] = (_merged(out.get(key, {}), value)
+                    if isinstance(value, dict) and isinstance(out.get(key), dict) else value)
     return out
 
 
@@ -73,11 +74,13 @@ def _shrunk(schedule: Schedule, counts: dict) -> Schedule:
     stages = schedule.stages
     if "training" in counts:
         stages = tuple(
-            s.model_copy(update={"until": s.until.model_copy(update={"trials": min(s.until.trials, counts["training"])})})
+            s.model_copy(update={"until": s.until.model_copy(
+                update={"trials": min(s.until.trials, counts["training"])})})
             if s.until is not None and s.until.trials else s
             for s in stages
         )
-    copy = schedule.model_copy(update={"trials": trials, "learning": learning, "parameters": parameters, "stages": stages})
+    copy = schedule.model_copy(update={"trials": trials, "learning": learning, "parameters": parameters,
+                                       "stages": stages})
     object.__setattr__(copy, "_source", getattr(schedule, "_source", schedule.name))
     return copy
 
@@ -166,11 +169,13 @@ def results_table(results: dict[str, dict]) -> list[str]:
         two, three = pc.get("grasp(T,1)", {}), pc.get("grasp(T,1,2)", {})
         rows.append(
             "| two-fingered native: rectangles vs triangles (above 0.7) | works well vs poorly | "
-            f"{_pct(_get(two, 'rectangular_prism', 'frac_above_0_7'))} vs {_pct(_get(two, 'triangular_prism', 'frac_above_0_7'))} |"
+            f"{_pct(_get(two, 'rectangular_prism', 'frac_above_0_7'))} vs "
+            f"{_pct(_get(two, 'triangular_prism', 'frac_above_0_7'))} |"
         )
         rows.append(
             "| three-fingered native: rectangles vs triangles (above 0.7) | poorly vs well | "
-            f"{_pct(_get(three, 'rectangular_prism', 'frac_above_0_7'))} vs {_pct(_get(three, 'triangular_prism', 'frac_above_0_7'))} |"
+            f"{_pct(_get(three, 'rectangular_prism', 'frac_above_0_7'))} vs "
+            f"{_pct(_get(three, 'triangular_prism', 'frac_above_0_7'))} |"
         )
         rows.append(f"| native baseline of the native experiment, beta = {native['beta']} | 56% | "
                     f"{_pct(native['evaluation']['native']['frac_above_0_7'])} |")
@@ -180,7 +185,8 @@ def results_table(results: dict[str, dict]) -> list[str]:
                     f"{_num(op['median_abs_error_deg'], 1)} deg ({_pct(op['frac_within_15deg'])} within 15 deg) |")
         for family, block in sorted((op.get("per_family") or {}).items()):
             rows.append(f"| orientation prediction, {family.replace('_', ' ')}s: median error | — | "
-                        f"{_num(block['median_abs_error_deg'], 1)} deg ({_pct(block['frac_within_15deg'])} within 15 deg) |")
+                        f"{_num(block['median_abs_error_deg'], 1)} deg "
+                        f"({_pct(block['frac_within_15deg'])} within 15 deg) |")
         g = visual["grasping"]
         for family in visual.get("targets", {}) or [None]:
             where = "" if family is None else f", {family.replace('_', ' ')}s"
@@ -197,19 +203,23 @@ def results_table(results: dict[str, dict]) -> list[str]:
                 rows.append(f"| Fig. 16 findings met{where} | all three | {', '.join(met) or 'none'} |")
                 if family in (visual.get("oracle_targets") or {}):
                     reach = [name.replace("_", " ") for name, ok in visual["oracle_targets"][family].items() if ok]
-                    rows.append(f"| Fig. 16 findings a perfect recommendation meets{where} | — | {', '.join(reach) or 'none'} |")
+                    rows.append(f"| Fig. 16 findings a perfect recommendation meets{where} | — | "
+                                f"{', '.join(reach) or 'none'} |")
     barrett = _get(results, "barrett", "summary")
     magilla = _get(results, "magilla", "summary")
     if barrett:
         ev = barrett["evaluation"]
         salisbury = _get(haptic, "evaluation") or {}
-        rows.append(f"| Barrett hand: native vs learned, above 0.7 (Salisbury: {_pct(_get(salisbury, 'native', 'frac_above_0_7'))}"
+        rows.append("| Barrett hand: native vs learned, above 0.7 (Salisbury: "
+                    f"{_pct(_get(salisbury, 'native', 'frac_above_0_7'))}"
                     f" vs {_pct(_get(salisbury, 'learned', 'frac_above_0_7'))}) | — | "
                     f"{_pct(ev['native']['frac_above_0_7'])} vs {_pct(ev['learned']['frac_above_0_7'])} |")
     if magilla:
         rows.append(f"| Magilla reach and grasp: reach success, mean reach error | — | "
-                    f"{_pct(_get(magilla, 'reach', 'success_rate'))}, {_num(1000 * (_get(magilla, 'reach', 'mean_error_m') or float('nan')), 1)} mm |")
-        rows.append(f"| Magilla reach and grasp: grasps above 0.7 | — | {_pct(_get(magilla, 'grasp', 'frac_above_0_7'))} |")
+                    f"{_pct(_get(magilla, 'reach', 'success_rate'))}, "
+                    f"{_num(1000 * (_get(magilla, 'reach', 'mean_error_m') or float('nan')), 1)} mm |")
+        rows.append("| Magilla reach and grasp: grasps above 0.7 | — | "
+                    f"{_pct(_get(magilla, 'grasp', 'frac_above_0_7'))} |")
     if trajectory:
         compound = _get(trajectory, "evaluation", "compound")
         if compound:

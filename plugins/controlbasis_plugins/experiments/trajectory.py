@@ -85,7 +85,8 @@ class StageLog:
         line = f"[{stage}] {event} at trial {trial} -> stage {nxt}" + (f" ({detail})" if detail else "")
         log.info(line)
         text = "\n".join(
-            f"[{e['stage']}] {e['event']} at trial {e['trial']} -> stage {e['next']}" + (f" ({e['detail']})" if e["detail"] else "")
+            f"[{e['stage']}] {e['event']} at trial {e['trial']} -> stage {e['next']}"
+            + (f" ({e['detail']})" if e["detail"] else "")
             for e in self.entries
         )
         write_bytes(self.context.out / "run.log", (text + "\n").encode())
@@ -199,8 +200,8 @@ def run(context: RunContext) -> dict:
     started = time.perf_counter()
     camera = vis.camera.camera()
     trial_setups = setups(context.seed, "compound", schedule.trials.evaluation, families)
-    tasks = [(schedule, world_config, models_path, params.haptic, training["learner"].to_json(), str(learner_path.resolve()),
-              camera, s, list(basis.names), context.seed) for s in trial_setups]
+    tasks = [(schedule, world_config, models_path, params.haptic, training["learner"].to_json(),
+              str(learner_path.resolve()), camera, s, list(basis.names), context.seed) for s in trial_setups]
     with progress_bar(len(tasks), "compound evaluation", context.progress) as bar:
         results = context.map(compound_trial, tasks, "compound", on_result=lambda i, r: bar.update())
     timing["compound_s"] = time.perf_counter() - started
@@ -212,7 +213,8 @@ def summarise(context, results, families, stages, models, training, wrong, timin
         rows = [r[name] for r in results if family in (None, r["family"])]
         block = stats([x["score"] for x in rows], [x["probes"] for x in rows])
         extra = grasp_stats(rows)
-        return block | {"frac_single_probe": extra["frac_single_probe"], "frac_over_20_probes": extra["frac_over_20_probes"]}
+        return block | {"frac_single_probe": extra["frac_single_probe"],
+                        "frac_over_20_probes": extra["frac_over_20_probes"]}
 
     figures = context.out / "figures"
     score_histograms(figures / "compound_histograms.png", {c: [r[c]["score"] for r in results] for c in CONDITIONS},

@@ -80,7 +80,10 @@ class LearnerModel(_Strict):
     prune_every: int = Field(default=25, ge=1)
     max_features: int = Field(default=60, ge=1)
     symmetric_offsets: bool = Field(default=True, description="fit offsets modulo each object's symmetry")
-    fit_on_consulted: bool = Field(default=True, description="refit each mixture on the cases its feature is consulted in")
+    fit_on_consulted: bool = Field(
+        default=True,
+        description="refit each mixture on the cases its feature is consulted in",
+    )
     prune_clock: Literal["shared", "per_type"] = "shared"
     type_neighbours: int = Field(
         default=0, ge=0,
@@ -106,7 +109,10 @@ class VisualParameters(_Strict):
     max_epochs: int = Field(default=3, ge=1, description="passes over the training cases")
     grasp_families: tuple[str, ...] = PRISMS
     figure_features: int = Field(default=2, ge=1, description="features per grasp type drawn in Fig. 13")
-    long_trial_limit: float = Field(default=0.1, ge=0, le=1, description="'nearly gone': share of trials over 20 probes")
+    long_trial_limit: float = Field(
+        default=0.1, ge=0, le=1,
+        description="'nearly gone': share of trials over 20 probes",
+    )
     oracle: bool = Field(default=False, description="also grasp every test object from its own best labelled grasp")
 
 
@@ -173,7 +179,8 @@ def recommend_grasp(learner, image: np.ndarray, camera) -> tuple[tuple[str, ...]
     recommendation = learner.recommend(image)
     if recommendation is None:
         return None
-    return (GRASP_CONTROLLERS[recommendation.grasp_type], float(camera.image_angle_to_world_yaw(recommendation.theta_h)),
+    return (GRASP_CONTROLLERS[recommendation.grasp_type],
+            float(camera.image_angle_to_world_yaw(recommendation.theta_h)),
             recommendation)
 
 
@@ -292,7 +299,8 @@ def summarise(context, data, cv, trained, learner, trial_setups, recommendations
     def condition(name: str) -> dict:
         rows = [r[name] for r in results]
         table = grasp_stats(rows)
-        table["per_family"] = {f: grasp_stats([r for r, fam in zip(rows, families) if fam == f]) for f in grasp_families}
+        table["per_family"] = {f: grasp_stats([r for r, fam in zip(rows, families) if fam == f])
+                               for f in grasp_families}
         return table
 
     conditions = [c for c in (*CONDITIONS, "oracle") if results and c in results[0]]
@@ -307,7 +315,8 @@ def summarise(context, data, cv, trained, learner, trial_setups, recommendations
     oracle_targets = ({f: _targets(grasping, f, params.long_trial_limit, "oracle") for f in grasp_families}
                       if "oracle" in grasping else None)
 
-    test_fams = fold_test_families(data.families(), [c["symmetry_order"] for c in data.labels], context.seed, params.folds)
+    test_fams = fold_test_families(data.families(), [c["symmetry_order"] for c in data.labels],
+                                   context.seed, params.folds)
     for fold, fams in zip(cv["folds"], test_fams):
         if len(fams) != fold["n_test"]:
             raise ModelError("cross_validate's fold assignment is not the one this experiment replays")
@@ -385,7 +394,8 @@ def fig15_orientation_errors(path: Path, cv: dict, test_fams: list[list[str]]) -
     """Histograms of the test errors (degrees, modulo symmetry), one panel per fold and
     family (the paper's Fig. 15)."""
     fams = sorted({f for fold in test_fams for f in fold})
-    figure, axes = new_figure(3.0 * len(cv["folds"]), 2.6 * max(1, len(fams)), ncols=len(cv["folds"]), nrows=max(1, len(fams)))
+    figure, axes = new_figure(3.0 * len(cv["folds"]), 2.6 * max(1, len(fams)),
+                              ncols=len(cv["folds"]), nrows=max(1, len(fams)))
     bins = np.arange(0.0, 181.0, 7.5)
     for col, (fold, fold_fams) in enumerate(zip(cv["folds"], test_fams)):
         for row, family in enumerate(fams):
@@ -451,7 +461,8 @@ def fig16_grasping(path: Path, results: list[dict], families: list[str], field: 
     """Histograms of scores or probe counts: rows are families, columns the *conditions*
     (the paper's Fig. 16)."""
     fams = list(dict.fromkeys(families))
-    figure, axes = new_figure(3.0 * len(conditions), 2.6 * max(1, len(fams)), ncols=len(conditions), nrows=max(1, len(fams)))
+    figure, axes = new_figure(3.0 * len(conditions), 2.6 * max(1, len(fams)),
+                              ncols=len(conditions), nrows=max(1, len(fams)))
     bins = np.linspace(0.0, 1.0, 11) if field == "score" else np.arange(0, 52, 2)
     for row, family in enumerate(fams):
         for col, name in enumerate(conditions):

@@ -111,7 +111,8 @@ class DataModel(_Strict):
     triangles: Literal["any", "equilateral", "irregular"] = Field(
         default="any",
         description="triangular prisms' cross-sections: 'any' (a quarter equilateral), 'equilateral' "
-                    "(as the paper's Fig. 16 triangle, which its three-fingered controller grasped well) or 'irregular'",
+                    "(as the paper's Fig. 16 triangle, which its three-fingered controller grasped well) "
+                    "or 'irregular'",
     )
     candidates: int = Field(default=24, ge=2, description="hand orientations tried per grasp type")
     probe_cost: float = Field(default=0.3, ge=0, description="utility lost per timeout's worth of probes")
@@ -386,7 +387,8 @@ def load_data(folder: Path, settings: DataSettings | None = None) -> VisualDataS
         raise bad(f"images must be finite float32 ({n}, H, W), got {images.dtype} {images.shape}", arrays_path)
     for name in ("scores", "probes"):
         if arrays[name].shape != (n, len(GRASP_CONTROLLERS)) + c:
-            raise bad(f"{name} must have shape {(n, len(GRASP_CONTROLLERS)) + c}, got {arrays[name].shape}", arrays_path)
+            raise bad(f"{name} must have shape {(n, len(GRASP_CONTROLLERS)) + c}, got {arrays[name].shape}",
+                      arrays_path)
     if not _finite(meta.get("camera_yaw")):
         raise bad("camera_yaw must be a finite number")
     return VisualDataSet(images, arrays["candidate_yaws"], arrays["scores"], arrays["probes"],

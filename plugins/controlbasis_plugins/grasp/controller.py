@@ -199,7 +199,8 @@ class GraspController:
             if result.outcome.name != "CONTACT":
                 self.trust *= p.shrink
                 if self.trust < p.min_step:
-                    return self._finish(Status.FAILED, eps, 0.0, self.labels[i], f"probe {result.outcome.name}: {result.reason}")
+                    return self._finish(Status.FAILED, eps, 0.0, self.labels[i],
+                                        f"probe {result.outcome.name}: {result.reason}")
                 continue
             after = self.residual(world)
             if after is None:

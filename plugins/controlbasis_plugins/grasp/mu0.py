@@ -513,7 +513,8 @@ def _least_on_edges(ell: np.ndarray, kappa: np.ndarray, beta: float) -> np.ndarr
     return best
 
 
-def _least_inside(ell: np.ndarray, kappa: np.ndarray, beta: float, lower: np.ndarray, best: np.ndarray, grid: int) -> np.ndarray:
+def _least_inside(ell: np.ndarray, kappa: np.ndarray, beta: float, lower: np.ndarray, best: np.ndarray,
+                  grid: int) -> np.ndarray:
     """``best`` lowered to the least theta at which one wedge edge of each contact meets
     inside the hexagon (the simplex for beta = 0), where that is lower."""
     minor2 = ell[:, _MINOR_ROWS[0], _MINOR_ROWS[0]] * ell[:, _MINOR_ROWS[1], _MINOR_ROWS[1]] - (

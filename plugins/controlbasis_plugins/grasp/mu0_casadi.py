@@ -157,7 +157,8 @@ class _Grasp:
         i, j = solver._pairs.T
         self.load = self.normal_rows[i] - solver.beta * self.normal_rows[j]
         self.directions = np.concatenate(
-            [np.broadcast_to(solver._static, (k,) + solver._static.shape), np.broadcast_to(solver._adaptive0, (k,) + solver._adaptive0.shape)],
+            [np.broadcast_to(solver._static, (k,) + solver._static.shape),
+             np.broadcast_to(solver._adaptive0, (k,) + solver._adaptive0.shape)],
             axis=1,
         ).copy()  # (k, cuts, 2) in each contact's tangent basis
         self.next_slot = np.zeros(k, dtype=int)

@@ -388,7 +388,8 @@ class VisualContextLearner:
             sub = orders[subset] if orders is not None else None
             model.mixture = select_mixture(offsets[subset], p.k_max, self.rng, orders=sub, restarts=p.restarts,
                                            max_iter=p.em_max_iter)
-            model.offset = float(model.mixture.means[prediction_mode(model.mixture, offsets[subset], p.min_support, sub)])
+            model.offset = float(model.mixture.means[prediction_mode(model.mixture, offsets[subset],
+                                                                     p.min_support, sub)])
             correct = np.degrees(angular_error(theta_f + model.offset, hand, symmetry)) <= p.error_threshold_deg
             model.ksd, model.threshold = ks_distance(presence[rows][correct], presence[rows][~correct])
             model.n_correct = int(correct.sum())
@@ -651,7 +652,8 @@ def cross_validate(
                 missing += 1
                 errors.append(180.0 / case.symmetry_order)
             else:
-                errors.append(math.degrees(float(angular_error(rec.theta_h, case.hand_orientation, case.symmetry_order))))
+                errors.append(math.degrees(float(angular_error(rec.theta_h, case.hand_orientation,
+                                                               case.symmetry_order))))
             best = learner.recommend(case.image)
             type_total += 1
             type_hits += int(best is not None and best.grasp_type == case.grasp_type)

@@ -14,4 +14,5 @@ def _bench_vision(**options):
 
 @hookimpl
 def cb_benchmarks():
-    return [BenchmarkSpec("vision", _bench_vision, "100 compound features on a 128x128 image; scipy bank for comparison")]
+    return [BenchmarkSpec("vision", _bench_vision,
+                          "100 compound features on a 128x128 image; scipy bank for comparison")]
