@@ -196,7 +196,16 @@ def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
     return parser
 
 
+def _how_to_continue(args: argparse.Namespace | None) -> str:
+    """For a command that writes runs into ``--out``: how to continue it after a kill."""
+    if getattr(args, "out", None) is None:
+        return ""
+    again = "the same command with --resume" if getattr(args, "resume", None) is False else "the same command"
+    return f"; {again} continues from the trials that finished"
+
+
 def main(argv: Sequence[str] | None = None, plugins: Sequence = ()) -> int:
+    args = None
     try:
         parser = build_parser(plugins)
         args = parser.parse_args(argv)
@@ -205,7 +214,7 @@ def main(argv: Sequence[str] | None = None, plugins: Sequence = ()) -> int:
         print(f"controlbasis: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("controlbasis: interrupted", file=sys.stderr)
+        print(f"controlbasis: interrupted{_how_to_continue(args)}", file=sys.stderr)
         return 130
     except BrokenPipeError:  # e.g. `controlbasis supervisor S --format gen | head`
         import os

@@ -54,6 +54,27 @@ def test_a_run_killed_mid_phase_resumes_its_finished_trials_to_the_uninterrupted
     assert not (tmp_path / "killed" / "checkpoints").exists()  # removed with the summary written
 
 
+def test_ctrl_c_ends_a_run_with_how_to_continue_it(reduce, tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "run"
+    code = "import sys; from controlbasis.cli import main; sys.exit(main(sys.argv[1:]))"
+    process = subprocess.Popen([sys.executable, "-c", code, "run", str(reduce("native", evaluation=200)),
+                                "--out", str(out), "--quiet"], stderr=subprocess.PIPE, text=True)
+    saved = out / "checkpoints" / "native_trials"
+    deadline = time.time() + 60
+    while time.time() < deadline and not (saved.is_dir() and len(list(saved.glob("*.json"))) > 3):
+        time.sleep(0.05)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130
+    assert err.strip() == ("controlbasis: interrupted; the same command with --resume continues "
+                           "from the trials that finished")
+
+
 def test_the_control_table_reaches_the_grasp_controllers():
     assert ControlModel().params() == ControllerParams()
     assert ControlModel.model_validate({"planar": False, "settle": 3}).params() == ControllerParams(planar=False, settle=3)
