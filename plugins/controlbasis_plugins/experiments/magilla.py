@@ -29,7 +29,7 @@ from controlbasis.experiment import ExperimentSpec, RunContext
 
 from ..grasp.controller import GraspController, Status
 from .common import ControlModel, WorldModel, _Strict, score_of, stats
-from .haptic import HapticParameters
+from .figures import new_figure, save
 from .haptic import HapticParameters
 from .trials import switch_fingers, trial_rng, true_mu0
 
@@ -138,34 +138,22 @@ def render_scene(meshes, size: int) -> np.ndarray:
 
 
 def _save_image(path, image: np.ndarray, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(5, 5))
+    figure, axes = new_figure(5.0, 5.0)
+    ax = axes[0, 0]
     ax.imshow(image, cmap="gray", vmin=0.0, vmax=1.0)
     ax.set_title(title, fontsize=9)
     ax.axis("off")
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    save(figure, path)
 
 
 def _save_summary_figure(path, reach_errors_mm, scores) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.5))
-    axes[0].hist(reach_errors_mm, bins=15, color="tab:blue")
-    axes[0].set_xlabel("reach error: palm axis to object centre (mm)")
-    axes[0].set_ylabel("trials")
-    axes[1].hist(scores, bins=np.linspace(0, 1, 21), color="tab:green")
-    axes[1].set_xlabel("grasp score 1 - mu0")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    figure, axes = new_figure(9.0, 3.5, ncols=2)
+    axes[0, 0].hist(reach_errors_mm, bins=15, color="tab:blue")
+    axes[0, 0].set_xlabel("reach error: palm axis to object centre (mm)")
+    axes[0, 0].set_ylabel("trials")
+    axes[0, 1].hist(scores, bins=np.linspace(0, 1, 21), color="tab:green")
+    axes[0, 1].set_xlabel("grasp score 1 - mu0")
+    save(figure, path)
 
 
 def run(context: RunContext) -> dict:
