@@ -12,7 +12,7 @@ def test_quick_reproduce_writes_the_report_with_its_figures(tmp_path):
     started = time.perf_counter()
     result = subprocess.run(
         [sys.executable, "-c", "import sys; from controlbasis.cli import main; sys.exit(main(sys.argv[1:]))",
-         "reproduce", "--out", str(out), "--quick", "--quiet"],
+         "reproduce", "--out", str(out), "--quick", "--quiet", "--workers", "2"],  # as the README runs it
         capture_output=True, text=True, cwd=tmp_path, env=dict(os.environ, CONTROLBASIS_CACHE=str(tmp_path / "cache")),
     )
     seconds = time.perf_counter() - started
@@ -46,3 +46,15 @@ def test_resume_reuses_a_finished_part_only_for_the_same_mode_and_seed(tmp_path)
     assert native(1, resume=True)["seed"] == 1  # another seed: run afresh, not the seed-0 summary
     rerun = summary.stat().st_mtime_ns
     assert native(1, resume=True)["seed"] == 1 and summary.stat().st_mtime_ns == rerun  # reused
+
+
+def test_parts_that_use_a_policy_run_in_the_chain_of_the_part_that_learns_it():
+    from controlbasis_plugins.experiments.reproduce import PARTS, _chains
+
+    chains = _chains(PARTS)
+    assert sorted(p.name for chain in chains for p in chain) == sorted(p.name for p in PARTS)
+    by_part = {p.name: chain for chain in chains for p in chain}
+    for part in PARTS:
+        if part.policy_from:
+            chain = [p.name for p in by_part[part.name]]
+            assert chain.index(part.policy_from) < chain.index(part.name)

@@ -177,10 +177,10 @@ class FingertipPress:
         self._slide.setAxis(np.asarray(direction, float))
         self._sensor.setPositions(np.zeros(1))
         self._sensor.setVelocities(np.zeros(1))
-        push = np.array([force])
+        self._sensor.setForces(np.array([force]))
         for _ in range(self.steps):
-            self._sensor.setForces(push)
-            self.world.step()
+            self.world.step(False)  # keep the motor's force: setting it anew each step costs 20%
+        self._sensor.resetCommands()
         wrench = -np.asarray(self._tip.getBodyForce(), float)  # [moment, force], tip frame
         return wrench[3:].copy(), wrench[:3].copy()
 

@@ -5,7 +5,8 @@ results beside ours, the seed, each part's run time, and links to every figure.
 ``--resume`` reuses a finished part's ``summary.json`` and continues an unfinished one from
 its checkpoints, when the part's folder records the same schedule, mode and seed; otherwise
 the part runs afresh. ``--quick`` shrinks the trial counts (CI runs it); the full run uses
-the schedules as they are.
+the schedules as they are. With ``--workers`` above 1, whole parts run side by side
+(:func:`run_parts`); the results are the same.
 """
 
 from __future__ import annotations
@@ -17,9 +18,12 @@ from pathlib import Path
 
 from controlbasis.artifacts import read_json, write_bytes
 from controlbasis.kernel import Kernel
+from controlbasis.parallel import ExecutorConfig, map_tasks
 from controlbasis.paths import schedules_dir
 from controlbasis.runner import holds_run, run_schedule
 from controlbasis.schedule import Schedule, load_schedule
+
+from .progress import progress_bar
 
 
 @dataclass(frozen=True)
@@ -29,27 +33,29 @@ class Part:
     quick: dict
     title: str
     policy_from: str | None = None  # a part whose learned policy this part's grasps use
+    seconds: float = 60.0  # its usual run time on one core (full run): the longest parts start first
 
 
 PARTS = (
-    Part("native", "native", {"evaluation": 30}, "Native controllers (paper 5.1, Fig. 9a)"),
+    Part("native", "native", {"evaluation": 30}, "Native controllers (paper 5.1, Fig. 9a)", seconds=5),
     Part("haptic", "haptic_grasp", {"model_epochs": 8, "training": 400, "evaluation": 40},
-         "Haptic categories and the learned policy (paper 4.2, 5.1, Figs. 8-10)"),
+         "Haptic categories and the learned policy (paper 4.2, 5.1, Figs. 8-10)", seconds=60),
     Part("haptic_long", "haptic_grasp_long", {"model_epochs": 8, "training": 800, "evaluation": 40},
-         "The learned policy with twice the paper's training trials"),
+         "The learned policy with twice the paper's training trials", seconds=110),
     Part("visual", "visual_context",
          {"evaluation": 20, "parameters": {"data": {"objects": {"cylinder": 2, "rectangular_prism": 10,
                                                                 "triangular_prism": 10}, "candidates": 8}}},
-         "Visual context (paper 6, Figs. 13, 15, 16)"),
+         "Visual context (paper 6, Figs. 13, 15, 16)", seconds=150),
     Part("trajectory", "haptic_then_visual",
          {"model_epochs": 4, "training": 200, "evaluation": 20,
           "parameters": {"visual": {"data": {"objects": {"cylinder": 2, "rectangular_prism": 8, "triangular_prism": 8},
                                              "candidates": 8}}}},
-         "The developmental trajectory and the compound stage"),
+         "The developmental trajectory and the compound stage", seconds=120),
     Part("barrett", "haptic_grasp_barrett", {"model_epochs": 4, "training": 200, "evaluation": 20},
-         "Magilla: the haptic experiment with the Barrett hand"),
+         "Magilla: the haptic experiment with the Barrett hand", seconds=500),
     Part("magilla", "magilla_reach_grasp", {"evaluation": 10},
-         "Magilla: stereo-located reach with the WAM, then the learned Barrett policy grasps", policy_from="barrett"),
+         "Magilla: stereo-located reach with the WAM, then the learned Barrett policy grasps",
+         policy_from="barrett", seconds=25),
 )
 
 
@@ -85,12 +91,23 @@ def _shrunk(schedule: Schedule, counts: dict) -> Schedule:
     return copy
 
 
-def run_parts(out: Path, *, quick: bool, seed: int, executor=None, progress: bool, resume: bool = False,
-              parts: tuple[str, ...] | None = None) -> dict[str, dict]:
-    results = {}
-    for part in PARTS:
-        if parts is not None and part.name not in parts:
-            continue
+def _chains(parts: tuple[Part, ...]) -> list[list[Part]]:
+    """*parts* grouped so that a part runs after the part whose policy it uses, in one chain."""
+    chains: list[list[Part]] = []
+    for part in parts:
+        chain = next((c for c in chains if part.policy_from in {p.name for p in c}), None)
+        if chain is None:
+            chains.append([part])
+        else:
+            chain.append(part)
+    return chains
+
+
+def _run_chain(task: tuple) -> dict[str, dict]:
+    """Run one chain's parts in order into ``out/<part>/`` (a map_tasks task)."""
+    chain, out, quick, seed, executor, progress, resume = task
+    results: dict[str, dict] = {}
+    for part in chain:
         path = schedules_dir() / f"{part.schedule}.toml"
         if not path.exists():
             continue
@@ -115,6 +132,30 @@ def run_parts(out: Path, *, quick: bool, seed: int, executor=None, progress: boo
         results[part.name] = {"summary": summary, "seconds": time.perf_counter() - started, "title": part.title,
                               "schedule": schedule}
     return results
+
+
+def run_parts(out: Path, *, quick: bool, seed: int, executor=None, progress: bool, resume: bool = False,
+              parts: tuple[str, ...] | None = None) -> dict[str, dict]:
+    """Run the parts (all, or those named in *parts*) into ``out/<part>/``; returns each
+    part's summary, run time, title and schedule, in the order of :data:`PARTS`.
+
+    On a single process the parts run one after the other, each using *executor* for its
+    trials. With more workers, the chains of parts (a part and those that use its policy)
+    are the tasks instead, longest first, each run serially in its worker: most of the
+    time of the longest parts is Q-learning, which is sequential, so whole parts side by
+    side keep the cores busier. Either way every part's summary is the same.
+    """
+    executor = executor or ExecutorConfig("serial")
+    chosen = tuple(p for p in PARTS if parts is None or p.name in parts)
+    chains = sorted(_chains(chosen), key=lambda chain: -sum(p.seconds for p in chain))
+    if executor.kind == "serial" or len(chains) == 1:
+        done = [_run_chain((chain, out, quick, seed, executor, progress, resume)) for chain in chains]
+    else:
+        tasks = [(chain, out, quick, seed, executor, False, resume) for chain in chains]
+        with progress_bar(len(chosen), f"reproduce ({len(chains)} chains of parts)", progress) as bar:
+            done = map_tasks(_run_chain, tasks, executor, on_result=lambda i, r: bar.update(len(chains[i])))
+    merged = {name: result for results in done for name, result in results.items()}
+    return {p.name: merged[p.name] for p in PARTS if p.name in merged}
 
 
 def _pct(value) -> str:
