@@ -21,16 +21,19 @@ import numpy as np
 from .errors import ControlBasisError, ModelError
 
 
-def _jsonable(value: Any) -> Any:
+def json_data(value: Any, *, keep_nonfinite: bool = False) -> Any:
+    """*value* as JSON data: mappings as dicts with string keys, tuples and arrays as lists,
+    numpy scalars as Python numbers. Non-finite floats become null and "inf"/"-inf" (standard
+    JSON), or stay floats with *keep_nonfinite* (for Python's own ``json``, which reads them)."""
     if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+        return {str(k): json_data(v, keep_nonfinite=keep_nonfinite) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
+        return [json_data(v, keep_nonfinite=keep_nonfinite) for v in value]
     if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
+        return json_data(value.tolist(), keep_nonfinite=keep_nonfinite)
     if isinstance(value, np.generic):
-        return _jsonable(value.item())
-    if isinstance(value, float) and not math.isfinite(value):
+        return json_data(value.item(), keep_nonfinite=keep_nonfinite)
+    if isinstance(value, float) and not math.isfinite(value) and not keep_nonfinite:
         return None if math.isnan(value) else ("inf" if value > 0 else "-inf")
     return value
 
@@ -66,7 +69,7 @@ def write_bytes(path: str | os.PathLike, data: bytes) -> None:
 
 def write_json(path: str | os.PathLike, data: Any) -> None:
     """Write *data* as indented JSON, atomically. Non-finite floats become "inf"/null."""
-    text = json.dumps(_jsonable(data), indent=2, sort_keys=False, allow_nan=False)
+    text = json.dumps(json_data(data), indent=2, sort_keys=False, allow_nan=False)
     write_bytes(Path(path), (text + "\n").encode())
 
 

@@ -34,7 +34,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from .artifacts import read_json, read_npz, write_bytes, write_npz
+from .artifacts import json_data, read_json, read_npz, write_bytes, write_npz
 from .errors import ControlBasisError, ModelError
 
 T = TypeVar("T")
@@ -232,19 +232,6 @@ def map_tasks(
 TASKS_FORMAT = "controlbasis.tasks/1"
 
 
-def _plain(value: Any) -> Any:
-    """*value* as JSON data: tuples as lists, keys as strings, numpy as Python numbers."""
-    if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _plain(value.tolist())
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
-
-
 def _split_arrays(result: Any) -> tuple[Any, dict[str, np.ndarray]]:
     """A dict result's top-level arrays (kept exactly, in NPZ) apart from the rest (JSON)."""
     if not isinstance(result, Mapping):
@@ -256,8 +243,8 @@ def _split_arrays(result: Any) -> tuple[Any, dict[str, np.ndarray]]:
 def _encode(result: Any) -> tuple[str, dict[str, np.ndarray]]:
     rest, arrays = _split_arrays(result)
     try:
-        # allow_nan: a task's inf or nan (an unreachable grasp's mu0) must come back as such.
-        return json.dumps({"result": _plain(rest), "arrays": sorted(arrays)}), arrays
+        # Python's json writes and reads inf and nan: an unreachable grasp's mu0 comes back as itself.
+        return json.dumps({"result": json_data(rest, keep_nonfinite=True), "arrays": sorted(arrays)}), arrays
     except (TypeError, ValueError) as exc:
         raise ControlBasisError(f"resumable_map: a task's result cannot be saved as JSON: {exc}") from None
 
