@@ -50,8 +50,8 @@ class RunContext:
     def map(self, function: Callable, items, phase: str, *, on_result: Callable | None = None) -> list:
         """``[function(item) for item in items]`` on ``executor``, each result saved in
         ``out/checkpoints/<phase>/`` as it arrives: a resumed run does not run again the
-        tasks that finished before the kill. Results must be JSON data and numpy arrays, and
-        come back as read back (see :func:`~controlbasis.parallel.resumable_map`). The
+        tasks that finished before the kill. Results must be JSON data and numpy arrays, and are
+        returned as read back from those files (see :func:`~controlbasis.parallel.resumable_map`). The
         runner removes ``out/checkpoints`` once the summary is written."""
         return resumable_map(function, items, self.out / CHECKPOINTS / phase, self.executor,
                              resume=self.resume, on_result=on_result)

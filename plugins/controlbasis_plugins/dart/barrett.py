@@ -179,7 +179,7 @@ class FingertipPress:
         self._sensor.setVelocities(np.zeros(1))
         self._sensor.setForces(np.array([force]))
         for _ in range(self.steps):
-            self.world.step(False)  # keep the motor's force: setting it anew each step costs 20%
+            self.world.step(False)  # keep the force: setting it before each step took a tenth of a run
         self._sensor.resetCommands()
         wrench = -np.asarray(self._tip.getBodyForce(), float)  # [moment, force], tip frame
         return wrench[3:].copy(), wrench[:3].copy()
