@@ -20,7 +20,9 @@ How each contact count is solved, all exactly:
   that polygon first appears (:func:`_mu0_three`), and certified by the Fourier-Motzkin
   test just above and below it; a grasp the certificate rejects (about 1 in 10^4) is
   bisected on ``[atan(max_i |n_i . m| / s_i), pi/2]`` instead (that lower bound is where
-  every wedge opens).
+  every wedge opens). For one grasp, :func:`mu0` first tries
+  :func:`~controlbasis_plugins.grasp.mu0_single.mu0_three`, the same method in plain floats
+  (a third of the time: for a single grasp numpy's per-call cost dominates).
 * **4-6 contacts** - :class:`~controlbasis_plugins.grasp.mu0_casadi.CasadiMu0Solver`.
 
 For ``beta = 0`` a contact may carry a vanishing load, so the polygon is taken closed
@@ -87,6 +89,11 @@ def mu0(points: np.ndarray, normals: np.ndarray, beta: float = DEFAULT_BETA) -> 
     two = _two_contacts_fast(points, normals, beta)
     if two is not None:
         return two
+    from .mu0_single import mu0_three  # here, not above: it reads this module's constants
+
+    three = mu0_three(points, normals, beta)
+    if three is not None:
+        return three
     p, n = validate_contacts(points, normals, min_contacts=2)
     k = p.shape[0]
     if k > 6:
@@ -444,7 +451,9 @@ def _least_on_edges(ell: np.ndarray, kappa: np.ndarray, beta: float) -> np.ndarr
     quasiconvex on the edge. Its minimum therefore lies next to the least breakpoint value:
     at a breakpoint, or where the largest increasing term meets the largest decreasing one
     (a monotone difference). That crossing is bracketed on ``_EDGE_GRID`` points and polished
-    by Newton steps on the two terms leading there.
+    by Newton steps on the two terms leading there. A side of the least breakpoint is
+    searched only if each term's smaller end value there is below the best so far (no
+    point of the side can need less than the largest of those).
     """
     start, step = _hexagon_edges(beta)  # (6 edges, 3 contacts)
     num0, num1 = (ell @ start.T).transpose(0, 2, 1), (ell @ step.T).transpose(0, 2, 1)  # (N, 6, 3)
@@ -467,35 +476,39 @@ def _least_on_edges(ell: np.ndarray, kappa: np.ndarray, beta: float) -> np.ndarr
     right = np.where(breaks > at, breaks, 2.0).min(axis=2, keepdims=True)
     lo = np.concatenate([np.where(left < 0.0, at, left), at], axis=2)
     hi = np.concatenate([at, np.where(right > 1.0, at, right)], axis=2)  # (N, 6, 2 sides)
-    t = lo[..., None] + (hi - lo)[..., None] * _EDGE_GRID  # (N, 6, 2, points)
-    mid = 0.5 * (lo + hi)[..., None, None]  # the terms' monotonicity holds on each side
-    grows = (num0[:, :, None, None] + mid * num1[:, :, None, None]) * slope[:, :, None, None] > 0.0
-    terms = tan2(t)
-    up, down = np.where(grows, terms, -np.inf), np.where(grows, -np.inf, terms)
-    lead = up.max(axis=-1) - down.max(axis=-1)  # increasing in t on each side
-    g, e, side = np.nonzero((lead[..., 0] < 0.0) & (lead[..., -1] > 0.0))
+    ends = np.minimum(tan2(lo), tan2(hi)).max(axis=-1)
+    g, e, side = np.nonzero((lo < hi) & (ends < best[:, None, None]))
     if g.size == 0:
         return best
-    k = (lead[g, e, side] < 0.0).sum(axis=1) - 1  # the cell where lead turns positive
-    x0, x1 = t[g, e, side, k], t[g, e, side, k + 1]
-    f0, f1 = lead[g, e, side, k], lead[g, e, side, k + 1]
-    n0, n1, s0, s1, sl, ka = num0[g, e], num1[g, e], start[e], step[e], slope[g, e], kappa[g]
-    grows = grows[g, e, side, 0]
+    lo, hi = lo[g, e, side], hi[g, e, side]
+    n0, n1, s0, s1, sl, ka = num0[g, e], num1[g, e], start[e], step[e], slope[g, e], kappa[g]  # (M, 3)
+    grows = (n0 + 0.5 * (lo + hi)[:, None] * n1) * sl > 0.0  # the terms' monotonicity holds on the side
 
-    def terms_at(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # tan2 and d tan2 / dt: (M, 3)
-        den = s0 + x[:, None] * s1
-        ratio = (n0 + x[:, None] * n1) / den
-        return ka + ratio**2, 2.0 * ratio * sl / den**2
+    def terms_at(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # tan2, d tan2 / dt: (M, ..., 3)
+        extra = (slice(None),) + (None,) * (x.ndim - 1)
+        den = s0[extra] + x[..., None] * s1[extra]
+        ratio = (n0[extra] + x[..., None] * n1[extra]) / den
+        return ka[extra] + ratio**2, 2.0 * ratio * sl[extra] / den**2
 
-    def lead_at(x: np.ndarray) -> np.ndarray:
-        value = terms_at(x)[0]
-        return np.where(grows, value, -np.inf).max(axis=1) - np.where(grows, -np.inf, value).max(axis=1)
+    def lead_at(x: np.ndarray) -> np.ndarray:  # increasing in x on each side
+        value, rising = terms_at(x)[0], grows[(slice(None),) + (None,) * (x.ndim - 1)]
+        return np.where(rising, value, -np.inf).max(axis=-1) - np.where(rising, -np.inf, value).max(axis=-1)
+
+    t = lo[:, None] + (hi - lo)[:, None] * _EDGE_GRID  # (M, points)
+    lead = lead_at(t)
+    crossing = np.nonzero((lead[:, 0] < 0.0) & (lead[:, -1] > 0.0))[0]
+    if crossing.size == 0:
+        return best
+    g, t, lead = g[crossing], t[crossing], lead[crossing]
+    n0, n1, s0, s1, sl, ka, grows = (v[crossing] for v in (n0, n1, s0, s1, sl, ka, grows))
+    k = (lead < 0.0).sum(axis=1) - 1  # the cell where lead turns positive
+    m = np.arange(g.size)
+    x0, x1, f0, f1 = t[m, k], t[m, k + 1], lead[m, k], lead[m, k + 1]
 
     # Newton on the difference of the two terms leading at the regula falsi point (smooth
     # there, unlike the lead itself); where the leaders change inside the cell, Illinois.
     x = (x0 * f1 - x1 * f0) / (f1 - f0)
     value, slope_x = terms_at(x)
-    m = np.arange(g.size)
     i, j = np.where(grows, value, -np.inf).argmax(axis=1), np.where(grows, -np.inf, value).argmax(axis=1)
     for _ in range(_NEWTON_STEPS):
         dh = slope_x[m, i] - slope_x[m, j]  # > 0: term i grows, term j shrinks
@@ -505,10 +518,11 @@ def _least_on_edges(ell: np.ndarray, kappa: np.ndarray, beta: float) -> np.ndarr
     kinked = np.abs(lead) > 1e-12 * value.max(axis=1)
     if kinked.any():
         which = np.nonzero(kinked)[0]
-        n0, n1, s0, s1, sl, ka, grows = (v[which] for v in (n0, n1, s0, s1, sl, ka, grows))
+        everything = n0, n1, s0, s1, sl, ka, grows
+        n0, n1, s0, s1, sl, ka, grows = (v[which] for v in everything)
         x[which] = _root(lead_at, x0[which], x1[which], f0[which], f1[which])
-        n0, n1, s0, s1, ka = num0[g, e], num1[g, e], start[e], step[e], kappa[g]
-        value = ka + ((n0 + x[:, None] * n1) / (s0 + x[:, None] * s1)) ** 2
+        n0, n1, s0, s1, sl, ka, grows = everything
+        value = terms_at(x)[0]
     np.minimum.at(best, g, value.max(axis=1))
     return best
 
