@@ -59,7 +59,9 @@ class FingerKinematics:
         return np.array([self.mount[0] + r * math.cos(a), self.mount[1] + r * math.sin(a), self.mount[2] + z])
 
     def within_limits(self, q: tuple[float, float, float]) -> bool:
-        return all(lo - _LIMIT_TOLERANCE <= v <= hi + _LIMIT_TOLERANCE for v, lo, hi in zip(q, self.lower, self.upper))
+        (lo1, lo2, lo3), (hi1, hi2, hi3), t = self.lower, self.upper, _LIMIT_TOLERANCE  # unrolled: ik's hot loop
+        q1, q2, q3 = q
+        return lo1 - t <= q1 <= hi1 + t and lo2 - t <= q2 <= hi2 + t and lo3 - t <= q3 <= hi3 + t
 
     def ik(
         self, p: np.ndarray, q_ref: tuple[float, float, float] | None = None

@@ -67,7 +67,7 @@ from .progress import progress_bar
 from .trials import WorldConfig, run_to_convergence, trial_rng, true_mu0
 
 #: Bump when the labelling procedure changes: old caches then no longer match.
-DATA_VERSION = "controlbasis.visual_data/1"
+DATA_VERSION = "controlbasis.visual_data/2"  # /2: three-contact mu0 of one grasp from mu0_single (to 1e-15)
 LABELS_FORMAT = "controlbasis.visual_labels/1"
 GRASP_CONTROLLERS: dict[str, tuple[str, ...]] = {"two": ("T", "1"), "three": ("T", "1", "2")}
 _GRID_STEP = math.radians(0.5)

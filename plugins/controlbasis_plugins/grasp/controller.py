@@ -39,9 +39,8 @@ from .wrench import (
     DEFAULT_LENGTH_SCALE,
     cross,
     reference_point,
-    residual_gradient,
+    residual_and_gradient,
     squared_residual,
-    wrench_residual,
     wrench_residual_batch,
 )
 
@@ -117,9 +116,12 @@ class GraspController:
 
     def descent_directions(self, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
         """``d eps / d d_i`` for each contact under the local convex-patch model, (k, 3)."""
+        rho, grad_p = residual_and_gradient(points, normals, length_scale=self.params.length_scale)
+        return self._descent(points, normals, rho, grad_p)
+
+    def _descent(self, points: np.ndarray, normals: np.ndarray, rho: np.ndarray, grad_p: np.ndarray) -> np.ndarray:
+        """:meth:`descent_directions` from the grasp's residual and its gradient."""
         scale = self.params.length_scale
-        grad_p = residual_gradient(points, normals, length_scale=scale)
-        rho = wrench_residual(points, normals, length_scale=scale)
         arms = points - reference_point(points)
         grad_n = 2.0 * rho[:3] + 2.0 / scale * cross(rho[3:], arms)
         kappa = np.array([self.curvature[label] for label in self.labels])[:, None]
@@ -184,10 +186,11 @@ class GraspController:
         if contacts is None:
             return self._finish(Status.FAILED, np.nan, 0.0, reason="a finger lost contact")
         points, normals = contacts
-        eps = squared_residual(points, normals, length_scale=p.length_scale)
+        rho, grad_p = residual_and_gradient(points, normals, length_scale=p.length_scale)
+        eps = float(rho @ rho)  # squared_residual's value
         if eps <= p.eps_goal:
             return self._finish(Status.CONVERGED, eps, 0.0, reason="eps under goal")
-        tangential = self.descent_directions(points, normals)
+        tangential = self._descent(points, normals, rho, grad_p)
         norms = np.linalg.norm(tangential, axis=1)
         for i in np.argsort(-norms, kind="stable"):
             if norms[i] < 1e-12:

@@ -104,11 +104,11 @@ def _residual(p: np.ndarray, n: np.ndarray, scale: float) -> np.ndarray:
     return _wrenches(p, n, scale).sum(axis=-2)
 
 
-def _gradient(p: np.ndarray, n: np.ndarray, scale: float) -> np.ndarray:
+def _gradient(p: np.ndarray, n: np.ndarray, scale: float, rho: np.ndarray | None = None) -> np.ndarray:
     # T L = sum_i p_i x n_i - c x F with c = mean(p), F = sum(n); perturbing p_j by d changes
     # T L by d x (n_j - F/k), so d eps / d p_j = 2 (n_j - F/k) x T / L.
     k = p.shape[-2]
-    torque = _residual(p, n, scale)[..., 3:]
+    torque = (_residual(p, n, scale) if rho is None else rho)[..., 3:]
     force = n.sum(axis=-2, keepdims=True)
     return 2.0 / scale * cross(n - force / k, torque[..., None, :])
 
@@ -149,6 +149,17 @@ def residual_gradient(
     """
     p, n = validate_contacts(points, normals)
     return _gradient(p, n, _check_length_scale(length_scale))
+
+
+def residual_and_gradient(
+    points: np.ndarray, normals: np.ndarray, length_scale: float = DEFAULT_LENGTH_SCALE
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`wrench_residual` and :func:`residual_gradient` of one grasp, validated and
+    computed once: ``(rho (6,), d eps / d p (k, 3))``, the values those functions return."""
+    p, n = validate_contacts(points, normals)
+    scale = _check_length_scale(length_scale)
+    rho = _residual(p, n, scale)
+    return rho, _gradient(p, n, scale, rho)
 
 
 def wrench_residual_batch(
