@@ -8,6 +8,7 @@ from controlbasis_plugins.grasp.wrench import (
     DEFAULT_LENGTH_SCALE,
     contact_wrenches,
     reference_point,
+    residual_and_gradient,
     residual_gradient,
     residual_gradient_batch,
     squared_residual,
@@ -89,6 +90,20 @@ def test_batch_equals_single():
     np.testing.assert_allclose(residual_gradient_batch(P, N), [residual_gradient(p, n) for p, n in zip(P, N)])
 
 
+def test_residual_and_gradient_are_the_separate_functions_bit_for_bit():
+    rng = np.random.default_rng(7)
+    for k in (2, 3, 4):
+        for scale in (DEFAULT_LENGTH_SCALE, 0.1):
+            points, normals = random_grasp(rng, k)  # normals not unit: both paths normalise them
+            rho, gradient = residual_and_gradient(points, normals, scale)
+            assert np.array_equal(rho, wrench_residual(points, normals, scale))
+            assert np.array_equal(gradient, residual_gradient(points, normals, scale))
+    with pytest.raises(GraspError, match="zero"):
+        residual_and_gradient(np.zeros((2, 3)) + [[0, 0, 0], [0.01, 0, 0]], np.zeros((2, 3)))
+    with pytest.raises(GraspError, match="length_scale"):
+        residual_and_gradient(*random_grasp(rng, 3), 0.0)
+
+
 def test_normals_are_normalised():
     rng = np.random.default_rng(8)
     p, n = random_grasp(rng, 3)
@@ -130,3 +145,16 @@ def test_the_fast_cross_product_is_bitwise_numpys(shapes):
     for _ in range(50):
         a, b = rng.normal(size=shapes[0]) * 10.0 ** rng.integers(-6, 6), rng.normal(size=shapes[1])
         assert np.array_equal(cross(a, b), np.cross(a, b))
+
+
+@pytest.mark.parametrize("shape", [(3,), (4, 3), (7, 2, 3)])
+def test_the_fast_norms_and_centroid_are_bitwise_numpys(shape):
+    from controlbasis_plugins.grasp.wrench import row_norms
+
+    rng = np.random.default_rng(len(shape))
+    for _ in range(50):
+        v = rng.normal(size=shape) * 10.0 ** rng.integers(-6, 6)
+        assert np.array_equal(row_norms(v), np.linalg.norm(v, axis=-1))
+        assert np.array_equal(row_norms(v, keepdims=True), np.linalg.norm(v, axis=-1, keepdims=True))
+        if v.ndim > 1:
+            assert np.array_equal(reference_point(v), v.mean(axis=-2))

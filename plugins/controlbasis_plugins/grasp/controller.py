@@ -31,6 +31,7 @@ Every probe yields an observation ``o = [eps, eps_dot]``: ``eps`` before the pro
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -40,6 +41,7 @@ from .wrench import (
     cross,
     reference_point,
     residual_and_gradient,
+    row_norms,
     squared_residual,
     wrench_residual_batch,
 )
@@ -128,7 +130,7 @@ class GraspController:
         gradient = grad_p - kappa * grad_n
         if self.params.planar:  # the tangent's direction in the grasp plane; none on a face facing the palm
             across = normals[:, [1, 0, 2]] * [-1.0, 1.0, 0.0]  # approach axis (hand z) x normal
-            size = np.linalg.norm(across, axis=1, keepdims=True)
+            size = row_norms(across, keepdims=True)
             across = np.where(size > 1e-6, across / np.maximum(size, 1e-6), 0.0)
             return np.sum(gradient * across, axis=1, keepdims=True) * across
         return gradient - np.sum(gradient * normals, axis=1, keepdims=True) * normals
@@ -148,7 +150,7 @@ class GraspController:
         moved_p, moved_n = points.copy(), normals.copy()
         moved_p[i] = points[i] + h * u
         turned = normals[i] - h * self.curvature[self.labels[i]] * u
-        moved_n[i] = turned / np.linalg.norm(turned)
+        moved_n[i] = turned / math.sqrt(turned @ turned)  # np.linalg.norm's value
         rho, moved = wrench_residual_batch(np.stack([points, moved_p]), np.stack([normals, moved_n]),
                                            length_scale=self.params.length_scale)
         ju = (moved - rho) / h
@@ -191,7 +193,7 @@ class GraspController:
         if eps <= p.eps_goal:
             return self._finish(Status.CONVERGED, eps, 0.0, reason="eps under goal")
         tangential = self._descent(points, normals, rho, grad_p)
-        norms = np.linalg.norm(tangential, axis=1)
+        norms = row_norms(tangential)
         for i in np.argsort(-norms, kind="stable"):
             if norms[i] < 1e-12:
                 break

@@ -59,7 +59,7 @@ def validate_contacts(
         raise GraspError(f"points contain NaN or inf: {_first_bad(p)}")
     if not np.isfinite(n).all():
         raise GraspError(f"normals contain NaN or inf: {_first_bad(n)}")
-    length = np.linalg.norm(n, axis=-1, keepdims=True)
+    length = row_norms(n, keepdims=True)
     if (length < _MIN_NORMAL).any():
         where = np.argwhere(length[..., 0] < _MIN_NORMAL)[0].tolist()
         raise GraspError(f"normal at index {where} is zero (length {length[tuple(where)][0]:.3g})")
@@ -80,7 +80,8 @@ def _check_length_scale(length_scale: float) -> float:
 
 def reference_point(points: np.ndarray) -> np.ndarray:
     """The estimated object centre from the contacts alone: their centroid, shape ``(..., 3)``."""
-    return np.asarray(points, dtype=float).mean(axis=-2)
+    p = np.asarray(points, dtype=float)
+    return p.sum(axis=-2) / p.shape[-2]  # p.mean(axis=-2) bit for bit, without its per-call cost
 
 
 # --- unvalidated kernels on (..., k, 3) arrays -------------------------------------------
@@ -95,8 +96,14 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 
+def row_norms(v: np.ndarray, *, keepdims: bool = False) -> np.ndarray:
+    """``np.linalg.norm(v, axis=-1)``: the same operations, so the same result, without its
+    per-call cost."""
+    return np.sqrt(np.add.reduce(v * v, axis=-1, keepdims=keepdims))
+
+
 def _wrenches(p: np.ndarray, n: np.ndarray, scale: float) -> np.ndarray:
-    arm = p - p.mean(axis=-2, keepdims=True)
+    arm = p - p.sum(axis=-2, keepdims=True) / p.shape[-2]  # the mean, as reference_point
     return np.concatenate([n, cross(arm, n) / scale], axis=-1)
 
 
