@@ -61,7 +61,10 @@ class RunContext:
 class ExperimentSpec:
     """An experiment kind: ``run(context) -> summary dict`` and its parameter model.
 
-    ``learners`` names the learners its stages may unlock (``None``: any name).
+    ``learners`` names the learners its stages may unlock (``None``: any name). ``world``
+    is the model of the schedule's ``[world]`` table, which ``controlbasis check`` and the
+    runner validate as they do ``[parameters]`` (``None``: the experiment reads the table
+    itself, unchecked).
     """
 
     name: str
@@ -69,6 +72,7 @@ class ExperimentSpec:
     parameters: type[BaseModel] = NoParameters
     learners: tuple[str, ...] | None = ()
     description: str = ""
+    world: type[BaseModel] | None = None
 
 
 @dataclass(frozen=True)

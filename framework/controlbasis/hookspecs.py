@@ -73,7 +73,8 @@ def cb_experiments() -> list[ExperimentSpec]:
     """Contribute experiment kinds that ``controlbasis run`` can execute.
 
     A schedule names its kind in ``experiment = "..."``; the spec's parameter model
-    validates the schedule's ``[parameters]`` table, and its ``run`` function receives a
+    validates the schedule's ``[parameters]`` table (its optional ``world`` model the
+    ``[world]`` table), and its ``run`` function receives a
     :class:`~controlbasis.experiment.RunContext` (the kernel, the schedule, the validated
     parameters, the output directory, the seed, the resume flag and the executor) and
     returns the summary dictionary written to ``DIR/summary.json``. Independent trials run

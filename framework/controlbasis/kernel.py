@@ -115,7 +115,8 @@ class Kernel:
     # --- schedules -----------------------------------------------------------------------
 
     def experiment_parameters(self, schedule: Schedule) -> BaseModel | None:
-        """Validate ``[parameters]`` against the schedule's experiment kind (if it has one)."""
+        """Validate ``[parameters]`` (and ``[world]``, if the kind has a model of it) against
+        the schedule's experiment kind (if it has one); return the parameters."""
         if schedule.experiment is None:
             return None
         experiments = self.experiments
@@ -124,6 +125,8 @@ class Kernel:
                 unknown_name("experiment", schedule.experiment, experiments, where=f"{source_of(schedule)}: experiment")
             )
         spec = experiments[schedule.experiment]
+        if spec.world is not None:
+            validate(spec.world, schedule.world, f"{source_of(schedule)}: world", ScheduleError)
         return validate(spec.parameters, schedule.parameters, f"{source_of(schedule)}: parameters", ScheduleError)
 
     def check(self, schedule: Schedule) -> Synthesis:

@@ -69,3 +69,30 @@ def test_an_output_folder_that_cannot_be_made_is_a_clean_error(tmp_path):
         go(schedule, tmp_path / "a_file", 0)
     with pytest.raises(ControlBasisError, match="cannot create the output folder"):
         go(schedule, tmp_path / "a_file" / "run", 0)
+
+
+def test_an_experiments_world_model_checks_the_world_table(tmp_path):
+    from pydantic import BaseModel, ConfigDict
+
+    from controlbasis.errors import ScheduleError
+
+    class World(BaseModel):
+        model_config = ConfigDict(extra="forbid")
+        friction: float = 0.5
+
+    ran = []
+    plugin = types.ModuleType("worldly")
+    plugin.cb_experiments = hookimpl(lambda: [ExperimentSpec("count", run=lambda c: ran.append(1) or {}, world=World)])
+    misspelt = load_schedule(write(tmp_path, SCHEDULE + "\n[world]\nfriciton = 0.2\n"))
+    kernel = Kernel.for_schedule(misspelt, plugins=[plugin], builtins=(), entry_points=False)
+    pattern = r"s\.toml: world: friciton: unknown key \(did you mean 'friction'\?\) \(got 0\.2\)"
+    with pytest.raises(ScheduleError, match=pattern):
+        kernel.check(misspelt)
+    with pytest.raises(ScheduleError, match=pattern):
+        run_schedule(kernel, misspelt, tmp_path / "run", seed=0, progress=False)
+    assert not ran  # refused before the experiment ran
+    right = load_schedule(write(tmp_path, SCHEDULE + "\n[world]\nfriction = 0.2\n", "right.toml"))
+    run_schedule(kernel, right, tmp_path / "run", seed=0, progress=False)
+    assert ran == [1]
+    # Without a world model the table is the experiment's own business.
+    assert go(misspelt, tmp_path / "free", 0)["steps"] == 1

@@ -59,7 +59,14 @@ def test_good_schedule_synthesises(tmp_path):
 @pytest.mark.parametrize(
     "old, new, pattern",
     [
-        ('name = "toy"', 'name = "toy"\ncolour = "red"', r"s\.toml: colour: unknown key"),
+        ('name = "toy"', 'name = "toy"\ncolour = "red"', r"s\.toml: colour: unknown key \(got 'red'\)$"),
+        ('objects = ["test_block"]', 'objectz = ["test_block"]', r"s\.toml: objectz: unknown key \(did you mean 'objects'\?\)"),
+        ("until = { trials = 5 }", "until = { trails = 5 }",
+         r"stages\[0\]\.until\.trails: unknown key \(did you mean 'trials'\?\) \(got 5\)"),
+        ("count = 1", "cuont = 1",  # a misspelt key is also a missing one: the unknown key is reported
+         r"rules\[0\]\.max_running\.cuont: unknown key \(did you mean 'count'\?\) \(got 1\) \[and 1 more"),
+        ('objects = ["test_block"]', 'objects = ["test_block"]\n[learning]\ntemprature_min = 0.1',
+         r"learning\.temprature_min: unknown key \(did you mean 'temperature_min'\?\)"),
         ("count = 1", 'count = "one"', r"s\.toml: rules\[0\]\.max_running\.count: .*integer.* \(got 'one'\)"),
         ("count = 1", "count = 0", r"rules\[0\]\.max_running\.count: .*greater than or equal to 1"),
         ('kind = "max_running"', 'kind = "max_runing"', r"rules\[0\]: .*max_running"),

@@ -267,7 +267,8 @@ def run(context: RunContext) -> dict:
 
 
 EXPERIMENT = ExperimentSpec("magilla_reach_grasp", run, MagillaParameters, learners=(),
-                            description="stereo-located reach with the WAM, then a Barrett grasp (Magilla)")
+                            description="stereo-located reach with the WAM, then a Barrett grasp (Magilla)",
+                            world=WorldModel)
 
 
 @hookimpl

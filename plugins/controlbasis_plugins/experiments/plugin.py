@@ -32,6 +32,7 @@ def _trajectory(context):
 
 @hookimpl
 def cb_experiments():
+    from .common import WorldModel
     from .haptic import HapticParameters
     from .magilla import EXPERIMENT as MAGILLA
     from .native import NativeParameters
@@ -41,14 +42,18 @@ def cb_experiments():
     return [
         MAGILLA,
         ExperimentSpec("haptic_grasp", _haptic, HapticParameters, learners=("haptic_models", "policy"),
-                       description="haptic categories and a learned switching policy (paper 5.1, Figs. 8-10)"),
+                       description="haptic categories and a learned switching policy (paper 5.1, Figs. 8-10)",
+                       world=WorldModel),
         ExperimentSpec("visual_context", _visual, VisualParameters, learners=("visual_features",),
-                       description="visual features learned from haptic utility (paper 6, Figs. 13, 15, 16)"),
+                       description="visual features learned from haptic utility (paper 6, Figs. 13, 15, 16)",
+                       world=WorldModel),
         ExperimentSpec("trajectory", _trajectory, TrajectoryParameters,
                        learners=("haptic_models", "policy", "visual_features"),
-                       description="the developmental trajectory and the vision-primed learned policy"),
+                       description="the developmental trajectory and the vision-primed learned policy",
+                       world=WorldModel),
         ExperimentSpec("native", _native, NativeParameters, learners=(),
-                       description="random native controllers to convergence (paper Fig. 9a)"),
+                       description="random native controllers to convergence (paper Fig. 9a)",
+                       world=WorldModel),
     ]
 
 
