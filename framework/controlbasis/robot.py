@@ -98,11 +98,13 @@ def available_robots() -> list[str]:
 
 
 def load_robot(name_or_path: str | Path) -> Robot:
-    """Load ``robots/NAME/robot.toml`` (or a folder / file path) and validate it."""
+    """Load ``robots/NAME/robot.toml`` (or a folder / file path: absolute, with a folder
+    part, or starting ``./``) and validate it."""
     candidate = Path(name_or_path)
     if candidate.suffix == ".toml" and candidate.is_file():
         path = candidate
-    elif (candidate / "robot.toml").is_file() and (candidate.is_absolute() or len(candidate.parts) > 1):
+    elif (candidate / "robot.toml").is_file() and (candidate.is_absolute() or len(candidate.parts) > 1
+                                                   or str(name_or_path).startswith(("./", "../"))):
         path = candidate / "robot.toml"
     else:
         path = robots_dir() / str(name_or_path) / "robot.toml"

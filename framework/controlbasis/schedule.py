@@ -153,7 +153,7 @@ class Schedule(_Strict):
 
     name: str = Field(pattern=_NAME)
     description: str = ""
-    robot: str
+    robot: str  # a name under robots/, or a folder: absolute, or "./..." relative to the schedule file
     seed: int = Field(default=0, ge=0)
     experiment: str | None = None
     plugins: tuple[str, ...] = ()
@@ -180,10 +180,13 @@ class Schedule(_Strict):
 
 
 def load_schedule(path: str | Path) -> Schedule:
-    """Read and validate the form of a schedule file; raise :class:`ScheduleError`."""
+    """Read and validate the form of a schedule file; raise :class:`ScheduleError`. A
+    ``robot`` starting ``./`` or ``../`` is a folder relative to the file, made absolute."""
     path = Path(path)
     data = read_toml(path, ScheduleError)
     schedule = validate(Schedule, data, str(path), ScheduleError)
+    if schedule.robot.startswith(("./", "../")):  # a robot folder beside the schedule
+        schedule = schedule.model_copy(update={"robot": str((path.parent / schedule.robot).resolve())})
     object.__setattr__(schedule, "_source", str(path))
     return schedule
 

@@ -216,3 +216,17 @@ def test_fuzzed_schedules_fail_cleanly(tmp_path, data):
         check(path)
     except ControlBasisError:
         pass  # the only acceptable failure
+
+
+def test_a_robot_folder_relative_to_the_schedule(tmp_path, monkeypatch):
+    (tmp_path / "robots_here" / "mine").mkdir(parents=True)
+    (tmp_path / "robots_here" / "mine" / "robot.toml").write_text((Path(ROBOT) / "robot.toml").read_text())
+    (tmp_path / "plans").mkdir()
+    path = write(tmp_path / "plans", GOOD.replace(f'robot = "{ROBOT}"', 'robot = "../robots_here/mine"'))
+    schedule = load_schedule(path)
+    assert schedule.robot == str((tmp_path / "robots_here" / "mine").resolve())
+    monkeypatch.chdir(tmp_path / "robots_here")  # wherever the command runs from
+    assert len(check(path).basis.names) == 3
+    from controlbasis.robot import load_robot
+
+    assert load_robot("./mine").name == "twofinger"  # in code, "./" is relative to the working folder
