@@ -58,8 +58,7 @@ def _keys_at(model: type[pydantic.BaseModel], loc: tuple) -> set[str]:
         if isinstance(part, int) or dict_key_next:
             dict_key_next = False
             continue
-        fields = [(m, _field(m, part)) for m in models]
-        found = [annotation for _, annotation in fields if annotation is not None]
+        found = [annotation for annotation in (_field(m, part) for m in models) if annotation is not None]
         if not found:
             if len(models) > 1 or str(part).startswith("function-"):
                 continue  # a union's tag
@@ -71,6 +70,7 @@ def _keys_at(model: type[pydantic.BaseModel], loc: tuple) -> set[str]:
 
 
 def _field(model: type[pydantic.BaseModel], key: str) -> Any:
+    """The annotation of *model*'s field named or aliased *key*, or None."""
     for name, field in model.model_fields.items():
         if key in (name, field.alias):
             return field.annotation

@@ -95,7 +95,6 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a.take(_NEXT, -1) * b.take(_LAST, -1) - a.take(_LAST, -1) * b.take(_NEXT, -1)
 
 
-
 def row_norms(v: np.ndarray, *, keepdims: bool = False) -> np.ndarray:
     """``np.linalg.norm(v, axis=-1)``: the same operations, so the same result, without its
     per-call cost."""
