@@ -78,7 +78,7 @@ def test_salient_points_repeat_under_rotation(bank):
 
 
 def test_salient_points_match_a_direct_non_maximum_suppression():
-    """The shifted-slice implementation against neighbour lookups with clipped indices."""
+    """salient_points (candidates first, flat indices) against neighbour lookups with clipped indices."""
     rng = np.random.default_rng(12)
     gx = rng.normal(size=(30, 40)).astype(np.float32)
     gy = rng.normal(size=(30, 40)).astype(np.float32)

@@ -338,26 +338,26 @@ def salient_points(
     *n_salient* strongest first (ties in raster order). ``(N, 2)`` int, ``(x, y)``.
     """
     mag = np.hypot(gx, gy)
+    strong = (mag >= min_fraction * mag.max()) & (mag > 0)
+    if border > 0:
+        strong[:border, :] = strong[-border:, :] = False
+        strong[:, :border] = strong[:, -border:] = False
+    where = np.flatnonzero(strong)  # the candidates: the suppression looks at these only
     # Neighbour offset along the gradient, one of 4 axes (the opposite side mirrors it):
     # (1, 0), (1, 1), (0, 1), (-1, 1) as (dx, dy). Edge padding = clipping at the border.
-    axis = np.arctan2(gy, gx)
+    axis = np.arctan2(gy.ravel()[where], gx.ravel()[where])
     axis /= np.pi / 4
     axis = np.rint(axis, out=axis).astype(np.int8) & 3  # & 3: modulo 4, also for negatives
-    padded = np.pad(mag, 1, mode="edge")
-    inner = slice(1, -1)
-    shifted = {-1: slice(None, -2), 0: inner, 1: slice(2, None)}  # mag[y + d] or mag[x + d]
-    keep = np.zeros(mag.shape, dtype=bool)
-    for a, (dx, dy) in enumerate(((1, 0), (1, 1), (0, 1), (-1, 1))):
-        ahead = padded[shifted[dy], shifted[dx]]
-        behind = padded[shifted[-dy], shifted[-dx]]
-        keep |= (axis == a) & (mag >= ahead) & (mag > behind)
-    keep &= (mag >= min_fraction * mag.max()) & (mag > 0)
-    if border > 0:
-        keep[:border, :] = keep[-border:, :] = False
-        keep[:, :border] = keep[:, -border:] = False
-    ys, xs = np.nonzero(keep)
-    order = np.argsort(-mag[ys, xs], kind="stable")[:n_salient]
-    return np.stack([xs[order], ys[order]], axis=1).astype(np.int64)
+    width = mag.shape[1] + 2  # of the padded image, raveled: (dx, dy) is dx + dy * width
+    padded = np.pad(mag, 1, mode="edge").ravel()
+    at = where + width + 1 + 2 * (where // mag.shape[1])  # the candidates' places in padded
+    step = np.array([1, width + 1, width, width - 1])[axis]
+    here = padded[at]
+    keep = (here >= padded[at + step]) & (here > padded[at - step])
+    where = where[keep]
+    order = np.argsort(-here[keep], kind="stable")[:n_salient]
+    ys, xs = np.divmod(where[order], mag.shape[1])
+    return np.stack([xs, ys], axis=1).astype(np.int64)
 
 
 def measure_image(
