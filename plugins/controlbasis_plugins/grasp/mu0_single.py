@@ -49,8 +49,9 @@ def mu0_three(points, normals, beta: float) -> float | None:
 
 
 def _contacts(points, normals) -> tuple[list, list] | None:
-    """Points and unit normals as lists of three ``[x, y, z]``; None unless well formed,
-    with three distinct, non-collinear points."""
+    """The unit sides ``(e12, e13, e23)`` of the contact triangle and the unit normals, as
+    lists of three ``[x, y, z]``; None unless well formed, with three distinct,
+    non-collinear points (the tests of :func:`.mu0._check_triangle`)."""
     try:
         p, n = np.asarray(points, dtype=float), np.asarray(normals, dtype=float)
     except (TypeError, ValueError):
