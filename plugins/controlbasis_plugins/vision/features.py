@@ -548,8 +548,9 @@ def _part_table(image: ImageResponses, kind: str, flat: np.ndarray) -> tuple[np.
     return table, lookup[flat]
 
 
-#: Pixels prepared at once by _part_table: 2048 x 27 float32 channels = 220 kB.
-_CHUNK_PIXELS = 2048
+#: Pixels prepared at once by _part_table: 8192 x 27 float32 channels = 885 kB (all the
+#: pixels 100 features read in one block; 2048 took 0.3-0.6 ms more an image).
+_CHUNK_PIXELS = 8192
 
 
 #: Parts gathered at once: 16 x 256 points x 27 float32 channels = 440 kB, which stays in
