@@ -73,6 +73,7 @@ class BarrettHand:
             self._outer = {f: sk.getDof(f"{f}_outer").getIndexInSkeleton() for f in ("T", "1", "2")}
             self._spread = [sk.getDof(f"{f}_spread").getIndexInSkeleton() for f in _SPREAD_FINGERS]
             self.tips = {f: sk.getBodyNode(f"{f}_tip") for f in ("T", "1", "2")}
+            self._links = {f: (sk.getBodyNode(f"{f}_inner"), sk.getBodyNode(f"{f}_outer")) for f in ("T", "1", "2")}
             node = [s for s in self.tips["T"].getShapeNodes() if s.hasCollisionAspect()][0]
             self.tip_radius = float(node.getShape().getRadius())
             self.tip_offset = np.asarray(node.getRelativeTransform().translation(), float)
@@ -113,10 +114,9 @@ class BarrettHand:
 
     def flexion_axis(self, finger: str) -> tuple[np.ndarray, np.ndarray]:
         """A point on *finger*'s flexion axis and the outer joint's position (world)."""
-        sk = self.skeleton
-        inner = sk.getBodyNode(f"{finger}_inner").getTransform().translation()
-        outer = sk.getBodyNode(f"{finger}_outer").getTransform().translation()
-        return np.asarray(inner, float), np.asarray(outer, float)
+        inner, outer = self._links[finger]
+        return (np.asarray(inner.getTransform().translation(), float),
+                np.asarray(outer.getTransform().translation(), float))
 
     def link_nodes(self, finger: str) -> list:
         return [s for n in (f"{finger}_inner", f"{finger}_outer")
@@ -251,8 +251,9 @@ class BarrettWorld(TrialWorld):
             if distance <= tol:
                 return q, ""
             inner, outer = hand.flexion_axis(finger)
-            speed = (np.linalg.norm(centre - inner) + self.tip_radius
-                     + hand.coupling * (np.linalg.norm(centre - outer) + self.tip_radius))
+            to_inner, to_outer = centre - inner, centre - outer  # norms as np.linalg.norm's, cheaper
+            speed = (math.sqrt(to_inner @ to_inner) + self.tip_radius
+                     + hand.coupling * (math.sqrt(to_outer @ to_outer) + self.tip_radius))
             q += (distance - 0.5 * tol) / speed
             if q > upper:
                 break
