@@ -83,7 +83,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     synthesis = kernel.check(schedule)
     sup = synthesis.supervisor
     print(
-        f"{args.schedule}: ok — robot {schedule.robot!r}, {len(synthesis.basis)} controllers, "
+        f"{args.schedule}: ok — robot {synthesis.basis.robot!r}, {len(synthesis.basis)} controllers, "
         f"{len(schedule.stages)} stage(s); supervisor: {len(sup)} states, "
         f"{sup.num_transitions} transitions (plant {len(synthesis.plant)} states)"
     )

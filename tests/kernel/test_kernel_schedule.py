@@ -121,7 +121,7 @@ def test_cli_check_exit_codes(tmp_path):
     good = write(tmp_path, GOOD)
     result = run_cli("check", str(good))
     assert result.returncode == 0, result.stderr
-    assert "ok" in result.stdout
+    assert "ok — robot 'twofinger', 3 controllers, 2 stage(s)" in result.stdout  # the robot's name, not its path
     bad = write(tmp_path, GOOD.replace("count = 1", 'count = "x"'), "bad.toml")
     result = run_cli("check", str(bad))
     assert result.returncode == 2
