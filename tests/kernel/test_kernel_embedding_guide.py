@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 GUIDE = Path(__file__).parents[2] / "docs" / "embedding_the_kernel.md"
@@ -89,3 +90,49 @@ def test_a_killed_run_continues_from_its_checkpoint(guide, monkeypatch):
     monkeypatch.setattr(module, "trial", trial)
     assert module.main(schedule, str(guide / "killed")) == expected
     assert (guide / "killed" / "qtable.json").read_bytes() == (guide / "whole" / "qtable.json").read_bytes()
+
+
+def _greedy_mean(module, schedule_file: Path, out: Path, controller: str | None = None, objects: int = 200) -> float:
+    """Mean score on fresh objects of the learned greedy policy (or of *controller* alone)."""
+    from controlbasis import Kernel, load_schedule
+    from controlbasis.learning.qlearning import QLearner
+    from controlbasis_plugins.grasp.controller import GraspController, Status
+
+    schedule = load_schedule(schedule_file)
+    session = Kernel.for_schedule(schedule).session(schedule)
+    session.end_stage()
+    learner = QLearner.from_json(json.loads((out / "qtable.json").read_text())["learner"])
+    hand, scores = module.EllipseHand(np.random.default_rng(100)), []
+    for _ in range(objects):
+        session.reset_trial()
+        hand.new_object()
+        state, labels, probes = ("start",), (), 0
+        while probes < schedule.trials.timeout_probes:
+            actions = session.enabled_controllers() + (["stop"] if labels else [])
+            action = controller if controller and not labels else "stop" if controller else learner.greedy(state, actions)
+            if action == "stop":
+                break
+            session.activate(action)
+            labels = session.basis[action].labels
+            hand.engage(labels)
+            pi = GraspController(labels)
+            pi.begin()
+            while pi.status is Status.RUNNING and probes < schedule.trials.timeout_probes:
+                pi.step(hand)
+                probes += 1
+            (session.converged if pi.status is Status.CONVERGED else session.failed)(action)
+            state = (action, pi.status.value)
+        scores.append(hand.score(labels))
+    return float(np.mean(scores))
+
+
+def test_what_the_page_says_the_run_shows(guide):
+    module = _module(guide)
+    schedule, optimistic = guide / "grasping.toml", guide / "optimistic.toml"
+    optimistic.write_text(schedule.read_text().replace("alpha = 0.05\n", "alpha = 0.05\ninitial_q = 1.0\n"))
+    module.main(str(schedule), str(guide / "plain"))
+    module.main(str(optimistic), str(guide / "optimistic"))
+    assert round(_greedy_mean(module, schedule, guide / "plain"), 2) == 0.95
+    assert round(_greedy_mean(module, schedule, guide / "plain", "grasp(T,2)"), 2) == 0.95
+    assert round(_greedy_mean(module, schedule, guide / "plain", "grasp(T,1,2)"), 2) == 0.99
+    assert round(_greedy_mean(module, optimistic, guide / "optimistic"), 2) == 0.74
