@@ -109,7 +109,10 @@ def _greedy_mean(module, schedule_file: Path, out: Path, controller: str | None 
         state, labels, probes = ("start",), (), 0
         while probes < schedule.trials.timeout_probes:
             actions = session.enabled_controllers() + (["stop"] if labels else [])
-            action = controller if controller and not labels else "stop" if controller else learner.greedy(state, actions)
+            if controller:  # that controller once, then stop
+                action = "stop" if labels else controller
+            else:
+                action = learner.greedy(state, actions)
             if action == "stop":
                 break
             session.activate(action)
