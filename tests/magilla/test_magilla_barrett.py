@@ -57,3 +57,22 @@ def test_probe_of_finger_1_turns_the_shared_spread(placed):
     assert placed.spread != pytest.approx(spread)
     assert set(placed.engaged) == {"T", "1", "2"}
     assert not np.allclose(placed.read("2").position, other)  # finger 2 rode along
+
+
+def test_a_missing_or_bad_robot_parameter_is_one_clear_error(tmp_path):
+    import shutil
+    from pathlib import Path
+
+    from controlbasis.errors import RobotError
+
+    robot = tmp_path / "barrett_bh8"
+    shutil.copytree(Path(load_robot("barrett_bh8").directory), robot)
+    text = (robot / "robot.toml").read_text()
+    assert "\npress_steps = " in text
+    (robot / "robot.toml").write_text(text.replace("\npress_steps = ", "\npress_stepz = "))
+    with pytest.raises(RobotError, match=r"robot\.toml: \[parameters\]: missing key 'press_steps' "
+                                         r"\(did you mean 'press_stepz'\?\)"):
+        BarrettWorld(robot, rng=np.random.default_rng(0))
+    (robot / "robot.toml").write_text(text.replace("\npress_steps = ", '\npress_steps = "many" #'))
+    with pytest.raises(RobotError, match=r"\[parameters\] malformed \(invalid literal for int"):
+        BarrettWorld(robot, rng=np.random.default_rng(0))

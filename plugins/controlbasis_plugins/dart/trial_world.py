@@ -25,7 +25,7 @@ from typing import Any, ClassVar
 import dartpy as dart
 import numpy as np
 
-from controlbasis.errors import EffectorError, RobotError, unknown_name
+from controlbasis.errors import EffectorError, RobotError, did_you_mean, unknown_name
 from controlbasis.robot import Robot, load_robot
 
 from .objects import ObjectSpec
@@ -91,10 +91,15 @@ def finger_labels(robot: Robot) -> tuple[str, ...]:
 @contextmanager
 def reading_parameters(robot: Robot) -> Iterator[Mapping[str, Any]]:
     """Yield *robot*'s ``[parameters]``; a missing or malformed entry becomes a RobotError."""
+    parameters = robot.parameters
     try:
-        yield robot.parameters
-    except (KeyError, TypeError, ValueError, AttributeError) as exc:
-        raise RobotError(f"{robot.directory / 'robot.toml'}: [parameters] incomplete or malformed ({exc!r})") from exc
+        yield parameters
+    except KeyError as exc:
+        key = exc.args[0] if exc.args else "?"
+        raise RobotError(f"{robot.directory / 'robot.toml'}: [parameters]: missing key {key!r}"
+                         f"{did_you_mean(str(key), parameters)}") from exc
+    except (TypeError, ValueError, AttributeError) as exc:
+        raise RobotError(f"{robot.directory / 'robot.toml'}: [parameters] malformed ({exc})") from exc
 
 
 class TrialWorld(abc.ABC):
