@@ -43,7 +43,7 @@ from .wrench import (
     residual_and_gradient,
     row_norms,
     squared_residual,
-    wrench_residual_batch,
+    wrench_residual,
 )
 
 
@@ -135,7 +135,8 @@ class GraspController:
             return np.sum(gradient * across, axis=1, keepdims=True) * across
         return gradient - np.sum(gradient * normals, axis=1, keepdims=True) * normals
 
-    def model_step(self, points: np.ndarray, normals: np.ndarray, i: int, u: np.ndarray, slope: float) -> float:
+    def model_step(self, points: np.ndarray, normals: np.ndarray, i: int, u: np.ndarray, slope: float,
+                   rho: np.ndarray | None = None) -> float:
         """Metres to move contact *i* along the unit tangent *u* (Gauss-Newton).
 
         ``rho`` is linearised along the move, ``rho(t) = rho + t J u`` (``J u`` by a forward
@@ -145,15 +146,17 @@ class GraspController:
         positive (two fingers on a triangle): there the gradient vanishes but ``J u`` does
         not. The linear extrapolation to ``eps = 0``, ``eps / slope``, grows without bound
         near such a minimum and threw fingers off their faces (measured: median probes of
-        the two-fingered controllers on triangles 19-21 with it, 12-14 with this step)."""
+        the two-fingered controllers on triangles 19-21 with it, 12-14 with this step).
+        *rho*: the grasp's residual, if known (else computed)."""
         h = 1e-5
         moved_p, moved_n = points.copy(), normals.copy()
         moved_p[i] = points[i] + h * u
         turned = normals[i] - h * self.curvature[self.labels[i]] * u
         moved_n[i] = turned / math.sqrt(turned @ turned)  # np.linalg.norm's value
-        rho, moved = wrench_residual_batch(np.stack([points, moved_p]), np.stack([normals, moved_n]),
-                                           length_scale=self.params.length_scale)
-        ju = (moved - rho) / h
+        scale = self.params.length_scale
+        if rho is None:
+            rho = wrench_residual(points, normals, length_scale=scale)
+        ju = (wrench_residual(moved_p, moved_n, length_scale=scale) - rho) / h
         ju_squared = float(ju @ ju)  # half of d^2 eps / dt^2 in the Gauss-Newton model
         return slope / (2.0 * ju_squared) if ju_squared > 0 else self.trust
 
@@ -197,7 +200,7 @@ class GraspController:
         for i in np.argsort(-norms, kind="stable"):
             if norms[i] < 1e-12:
                 break
-            length = min(self.trust, self.model_step(points, normals, i, -tangential[i] / norms[i], norms[i]))
+            length = min(self.trust, self.model_step(points, normals, i, -tangential[i] / norms[i], norms[i], rho))
             if length < p.min_step:
                 continue
             result = world.probe(self.labels[i], -tangential[i] / norms[i] * length)
