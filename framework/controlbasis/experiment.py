@@ -29,9 +29,11 @@ class NoParameters(BaseModel):
 class RunContext:
     """Everything an experiment's ``run`` receives.
 
-    ``executor`` runs the experiment's independent work: :meth:`map` (results that survive a
-    kill), or ``map_tasks(f, tasks, context.executor)``. With ``resume``, the experiment
-    continues from the checkpoints it left in ``out``.
+    ``parameters`` and ``world`` are the schedule's ``[parameters]`` and ``[world]`` tables,
+    validated by the spec's models (``world`` is None for a spec without one). ``executor``
+    runs the experiment's independent work: :meth:`map` (results that survive a kill), or
+    ``map_tasks(f, tasks, context.executor)``. With ``resume``, the experiment continues
+    from the checkpoints it left in ``out``.
     """
 
     kernel: Kernel
@@ -42,6 +44,7 @@ class RunContext:
     resume: bool = False
     executor: ExecutorConfig = ExecutorConfig("serial")
     progress: bool = True
+    world: BaseModel | None = None
 
     @property
     def workers(self) -> int:

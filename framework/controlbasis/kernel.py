@@ -114,9 +114,7 @@ class Kernel:
 
     # --- schedules -----------------------------------------------------------------------
 
-    def experiment_parameters(self, schedule: Schedule) -> BaseModel | None:
-        """Validate ``[parameters]`` (and ``[world]``, if the kind has a model of it) against
-        the schedule's experiment kind (if it has one); return the parameters."""
+    def _experiment(self, schedule: Schedule) -> ExperimentSpec | None:
         if schedule.experiment is None:
             return None
         experiments = self.experiments
@@ -124,10 +122,22 @@ class Kernel:
             raise ScheduleError(
                 unknown_name("experiment", schedule.experiment, experiments, where=f"{source_of(schedule)}: experiment")
             )
-        spec = experiments[schedule.experiment]
-        if spec.world is not None:
-            validate(spec.world, schedule.world, f"{source_of(schedule)}: world", ScheduleError)
+        return experiments[schedule.experiment]
+
+    def experiment_parameters(self, schedule: Schedule) -> BaseModel | None:
+        """Validate ``[parameters]`` against the schedule's experiment kind (if it has one)."""
+        spec = self._experiment(schedule)
+        if spec is None:
+            return None
         return validate(spec.parameters, schedule.parameters, f"{source_of(schedule)}: parameters", ScheduleError)
+
+    def experiment_world(self, schedule: Schedule) -> BaseModel | None:
+        """Validate ``[world]`` against the experiment kind's model of it (None: no kind, or
+        a kind without one)."""
+        spec = self._experiment(schedule)
+        if spec is None or spec.world is None:
+            return None
+        return validate(spec.world, schedule.world, f"{source_of(schedule)}: world", ScheduleError)
 
     def check(self, schedule: Schedule) -> Synthesis:
         """Check *schedule*'s names and synthesise its supervisor (raises ScheduleError)."""
@@ -138,6 +148,7 @@ class Kernel:
         basis = self.basis(robot)
         learners = None
         if schedule.experiment is not None:
+            self.experiment_world(schedule)
             self.experiment_parameters(schedule)
             learners = self.experiments[schedule.experiment].learners
         check_against(schedule, basis, families=self.object_families, learners=learners)

@@ -82,7 +82,7 @@ def run_schedule(
     if schedule.experiment not in experiments:
         raise ScheduleError(unknown_name("experiment", schedule.experiment, experiments, where=source_of(schedule)))
     kernel.check(schedule)
-    parameters = kernel.experiment_parameters(schedule)
+    parameters, world = kernel.experiment_parameters(schedule), kernel.experiment_world(schedule)
     out = output_dir(out)
     output_dir(out / "figures")
     claim_run(out, schedule, schedule.seed if seed is None else seed, resume=resume)
@@ -90,6 +90,7 @@ def run_schedule(
         kernel=kernel,
         schedule=schedule,
         parameters=parameters,
+        world=world,
         out=out,
         seed=schedule.seed if seed is None else seed,
         resume=resume,

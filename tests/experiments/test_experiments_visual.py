@@ -43,6 +43,7 @@ def cache(tmp_path, monkeypatch):
 def kernel_for(schedule):
     """A kernel that knows the experiment, registering it here if plugin.py does not yet."""
     from controlbasis.kernel import Kernel
+    from controlbasis_plugins.experiments.common import WorldModel
 
     kernel = Kernel.for_schedule(schedule)
     if "visual_context" in kernel.experiments:
@@ -51,7 +52,8 @@ def kernel_for(schedule):
 
     @hookimpl
     def cb_experiments():
-        return [ExperimentSpec("visual_context", visual.run, visual.VisualParameters, learners=("visual_features",))]
+        return [ExperimentSpec("visual_context", visual.run, visual.VisualParameters, learners=("visual_features",),
+                               world=WorldModel)]
 
     plugin.cb_experiments = cb_experiments
     return Kernel.for_schedule(schedule, plugins=[plugin])

@@ -29,7 +29,7 @@ from controlbasis.learning.qlearning import BoltzmannSchedule, QLearner
 
 from ..haptic.context_graph import ContextGraph, draw_phase_portrait
 from ..haptic.models import ModelSet, build_models
-from .common import ControlModel, WorldModel, _Strict, score_of, stats
+from .common import ControlModel, _Strict, score_of, stats
 from .figures import learning_curves, policy_comparison, score_histograms
 from .policy import HapticPolicyRunner, stop_states_of
 from .progress import progress_bar
@@ -287,7 +287,7 @@ def run(context: RunContext) -> dict:
     schedule, params = context.schedule, context.parameters
     basis = context.kernel.basis(schedule.robot)
     families = tuple(schedule.objects) or ("cylinder", "rectangular_prism", "triangular_prism")
-    world_config = WorldModel.model_validate(schedule.world).config(schedule.robot)
+    world_config = context.world.config(schedule.robot)
     timing = {}
     started = time.perf_counter()
     models = build_phase(context, basis, families, world_config, params)

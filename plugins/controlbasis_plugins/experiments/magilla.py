@@ -172,7 +172,7 @@ def run(context: RunContext) -> dict:
                             "(needs a stereo sensor and an arm)")
     grasp = basis[params.grasp_controller]
     reach_name = reach_names[0]
-    world_config = WorldModel.model_validate(schedule.world)
+    world_config = context.world
     arm = WAMArm(str(robot.directory))
     head = BiSightHead(str(robot.parameters.get("head", "bisight")))
     hand = BarrettWorld(str(robot.parameters.get("hand", "barrett_bh8")), position_noise=world_config.position_noise,

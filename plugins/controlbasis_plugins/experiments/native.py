@@ -14,7 +14,7 @@ from pydantic import Field
 
 from controlbasis.experiment import RunContext
 
-from .common import ControlModel, WorldModel, _Strict, score_of, stats
+from .common import ControlModel, _Strict, score_of, stats
 from .figures import phase_portraits, score_histograms
 from .progress import progress_bar
 from .trials import TrialSetup, WorldConfig, begin_trial, run_to_convergence, setups, trial_rng, true_mu0
@@ -59,7 +59,7 @@ def run(context: RunContext) -> dict:
     schedule = context.schedule
     basis = context.kernel.basis(schedule.robot)
     controllers = [(c.name, c.labels) for c in basis]
-    world_config = WorldModel.model_validate(schedule.world).config(schedule.robot)
+    world_config = context.world.config(schedule.robot)
     families = tuple(schedule.objects) or ("cylinder", "rectangular_prism", "triangular_prism")
     betas = tuple(sorted(set(params.beta_study) | {params.beta}))
     trial_setups = setups(context.seed, "native", schedule.trials.evaluation, families)

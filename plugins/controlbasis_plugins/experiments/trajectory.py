@@ -36,7 +36,7 @@ from controlbasis.artifacts import write_bytes, write_json
 from controlbasis.errors import SupervisorError
 from controlbasis.experiment import RunContext
 
-from .common import WorldModel, _Strict, score_of, stats
+from .common import _Strict, score_of, stats
 from .figures import score_histograms
 from .haptic import HapticParameters, _models_cached, _runner, build_phase, train_phase
 from .progress import progress_bar
@@ -152,7 +152,7 @@ def run(context: RunContext) -> dict:
     kernel = context.kernel
     basis = kernel.basis(schedule.robot)
     families = tuple(schedule.objects) or ("cylinder", "rectangular_prism", "triangular_prism")
-    world_config = WorldModel.model_validate(schedule.world).config(schedule.robot)
+    world_config = context.world.config(schedule.robot)
     session = kernel.session(schedule)
     stages = StageLog(context, session)
     haptic_context = dataclasses.replace(context, parameters=params.haptic)

@@ -47,7 +47,7 @@ from controlbasis.experiment import RunContext
 from controlbasis.parallel import map_tasks
 from controlbasis.schedule import source_of
 
-from .common import ControlModel, WorldModel, _Strict, score_of, stats
+from .common import ControlModel, _Strict, score_of, stats
 from .figures import new_figure, save
 from .progress import progress_bar
 from .trials import TrialSetup, begin_trial, run_to_convergence, setups, trial_rng, true_mu0
@@ -232,7 +232,7 @@ def grasp_stats(rows: Sequence[dict]) -> dict:
 
 def run(context: RunContext) -> dict:
     schedule, params = context.schedule, context.parameters
-    world_config = WorldModel.model_validate(schedule.world).config(schedule.robot)
+    world_config = context.world.config(schedule.robot)
     control = params.control.params()
     timeout = schedule.trials.timeout_probes
     timing: dict[str, float | bool] = {}

@@ -44,7 +44,7 @@ import numpy as np
 
 from controlbasis.errors import GraspError
 
-from .wrench import cross as _cross, validate_contacts
+from .wrench import cross as _cross, plain_contacts, validate_contacts
 
 DEFAULT_BETA = 0.75
 THETA_TOLERANCE = 1e-10
@@ -180,19 +180,8 @@ def _norm(v: np.ndarray) -> np.ndarray:
 def _two_contacts_fast(points, normals, beta: float) -> float | None:
     """``mu0`` of one well-formed two-contact grasp in plain floats; None for anything else
     (the general path then validates and raises as usual)."""
-    try:
-        p, n = np.asarray(points, dtype=float), np.asarray(normals, dtype=float)
-    except (TypeError, ValueError):
-        return None
-    if p.shape != (2, 3) or n.shape != (2, 3):
-        return None
-    (p0, p1), (n0, n1) = p.tolist(), n.tolist()
-    if not all(map(math.isfinite, p0 + p1 + n0 + n1)):
-        return None
-    l0, l1 = math.hypot(*n0), math.hypot(*n1)
-    if l0 < 1e-12 or l1 < 1e-12:  # validate_contacts' threshold for a zero normal
-        return None
-    return _mu0_two_scalar([p0, p1], [[c / l0 for c in n0], [c / l1 for c in n1]], beta)
+    contacts = plain_contacts(points, normals, 2)
+    return None if contacts is None else _mu0_two_scalar(*contacts, beta)
 
 
 def _mu0_two_scalar(p: list, n: list, beta: float) -> float:

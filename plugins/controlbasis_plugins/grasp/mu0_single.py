@@ -18,9 +18,8 @@ from __future__ import annotations
 import functools
 import math
 
-import numpy as np
-
 from . import mu0 as exact
+from .wrench import plain_contacts
 
 _LOAD_PAIRS = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))  # rows a_i - beta a_j >= 0
 _ROOT_TOLERANCE = 1e-15
@@ -52,19 +51,10 @@ def _contacts(points, normals) -> tuple[list, list] | None:
     """The unit sides ``(e12, e13, e23)`` of the contact triangle and the unit normals, as
     lists of three ``[x, y, z]``; None unless well formed, with three distinct,
     non-collinear points (the tests of :func:`.mu0._check_triangle`)."""
-    try:
-        p, n = np.asarray(points, dtype=float), np.asarray(normals, dtype=float)
-    except (TypeError, ValueError):
+    contacts = plain_contacts(points, normals, 3)
+    if contacts is None:
         return None
-    if p.shape != (3, 3) or n.shape != (3, 3):
-        return None
-    p, n = p.tolist(), n.tolist()
-    if not all(map(math.isfinite, p[0] + p[1] + p[2] + n[0] + n[1] + n[2])):
-        return None
-    lengths = [math.sqrt(_dot(v, v)) for v in n]
-    if min(lengths) < 1e-12:  # validate_contacts' threshold for a zero normal
-        return None
-    n = [[c / length for c in v] for v, length in zip(n, lengths)]
+    p, n = contacts
     sides = [_minus(p[1], p[0]), _minus(p[2], p[0]), _minus(p[2], p[1])]
     gaps = [math.sqrt(_dot(d, d)) for d in sides]
     extent = max(max(axis) - min(axis) for axis in zip(*p))

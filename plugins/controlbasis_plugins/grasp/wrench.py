@@ -24,6 +24,8 @@ stacks, validate once for the whole stack, and return one result per grasp.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from controlbasis.errors import GraspError
@@ -64,6 +66,25 @@ def validate_contacts(
         where = np.argwhere(length[..., 0] < _MIN_NORMAL)[0].tolist()
         raise GraspError(f"normal at index {where} is zero (length {length[tuple(where)][0]:.3g})")
     return p, n / length
+
+
+def plain_contacts(points, normals, k: int) -> tuple[list, list] | None:
+    """*k* contacts as plain lists of ``[x, y, z]`` with unit normals, for the single-grasp
+    fast paths (where numpy's per-call cost dominates); None for anything
+    :func:`validate_contacts` would refuse or that is not *k* contacts."""
+    try:
+        p, n = np.asarray(points, dtype=float), np.asarray(normals, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    if p.shape != (k, 3) or n.shape != (k, 3):
+        return None
+    p, n = p.tolist(), n.tolist()
+    if not all(map(math.isfinite, [c for v in p + n for c in v])):
+        return None
+    lengths = [math.hypot(*v) for v in n]
+    if min(lengths) < _MIN_NORMAL:
+        return None
+    return p, [[c / length for c in v] for v, length in zip(n, lengths)]
 
 
 def _first_bad(a: np.ndarray) -> str:
