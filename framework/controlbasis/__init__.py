@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 from .errors import (
     ControlBasisError,
+    DegenerateGraspError,
     EffectorError,
     GraspError,
     ModelError,
@@ -56,6 +57,7 @@ __all__ = [
     "hookimpl",
     "ControlBasisError",
     "EffectorError",
+    "DegenerateGraspError",
     "GraspError",
     "ModelError",
     "PluginError",

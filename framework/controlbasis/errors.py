@@ -40,7 +40,12 @@ class SupervisorError(ControlBasisError):
 
 
 class GraspError(ControlBasisError):
-    """Bad input to a grasp computation (degenerate contacts, wrong shapes)."""
+    """Bad input to a grasp computation (wrong shapes, NaN or zero normals)."""
+
+
+class DegenerateGraspError(GraspError):
+    """Well-formed grasp input whose geometry is degenerate (coincident contacts): callers
+    may score it as carrying no internal force (``mu0 = inf``)."""
 
 
 class VisionError(ControlBasisError):

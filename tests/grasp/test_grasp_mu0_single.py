@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from controlbasis.errors import GraspError
 from controlbasis_plugins.grasp import mu0 as mu0_module
 from controlbasis_plugins.grasp import mu0_single
 from controlbasis_plugins.grasp.mu0 import mu0
@@ -63,8 +62,7 @@ def test_hands_everything_else_to_the_general_path():
     for bad_p, bad_n in [(p[:2], n[:2]), (collinear, n), (p, np.where(np.eye(3, dtype=bool), np.nan, n)),
                          (np.stack([p[0], p[0], p[2]]), n), (p, np.zeros((3, 3))), ("abc", n)]:
         assert mu0_three(bad_p, bad_n, 0.75) is None
-    with pytest.raises(GraspError, match="collinear"):
-        mu0(collinear, n)
+    assert mu0(collinear, n) == mu0_module._casadi_solver(3, 0.75).mu0(collinear, n)  # solved, not refused
     perpendicular = np.array([[0.0, 0, 1], [0, 0, 1], [0, 0, -1]])  # no force in the contact plane
     assert mu0_three(p, perpendicular, 0.75) is None and mu0(p, perpendicular) == np.inf
 

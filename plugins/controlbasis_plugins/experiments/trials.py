@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controlbasis.errors import GraspError
+from controlbasis.errors import DegenerateGraspError
 
 from ..grasp.controller import ControllerParams, GraspController, Status
-from ..grasp.mu0 import DEFAULT_BETA, grasp_score, mu0
+from ..grasp.mu0 import DEFAULT_BETA, mu0
 
 _WORLDS: dict[tuple, object] = {}
 
@@ -116,8 +116,8 @@ def true_mu0(world, fingers, beta: float = DEFAULT_BETA) -> float:
     normals = np.array([contacts[f][1] for f in engaged])
     try:
         return mu0(points, normals, beta=beta)
-    except GraspError:
-        return math.inf  # degenerate contacts (coincident, collinear) carry no internal force
+    except DegenerateGraspError:
+        return math.inf  # coincident contacts carry no internal force
 
 
 def sensed_mu0(world, fingers, beta: float = DEFAULT_BETA) -> float:
@@ -128,7 +128,7 @@ def sensed_mu0(world, fingers, beta: float = DEFAULT_BETA) -> float:
         return math.inf
     try:
         return mu0(np.array([r.position for r in readings]), np.array([r.normal for r in readings]), beta=beta)
-    except GraspError:
+    except DegenerateGraspError:
         return math.inf
 
 

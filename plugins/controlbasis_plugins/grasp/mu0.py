@@ -23,15 +23,29 @@ How each contact count is solved, all exactly:
   every wedge opens). For one grasp, :func:`mu0` first tries
   :func:`~controlbasis_plugins.grasp.mu0_single.mu0_three`, the same method in plain floats
   (a third of the time: for a single grasp numpy's per-call cost dominates).
+* **3 collinear contacts** - the reduction does not hold (the pairwise squeezes all lie
+  on the line, and forces across it form a bending mode), so these go to the CasADi solver
+  below, which makes no such assumption: three-point bending has a finite ``mu0``.
 * **4-6 contacts** - :class:`~controlbasis_plugins.grasp.mu0_casadi.CasadiMu0Solver`.
 
 For ``beta = 0`` a contact may carry a vanishing load, so the polygon is taken closed
 (``a_i >= 0``) and the result floored at the lower bound above: for three contacts the
 strict infimum is exactly ``max(closed minimum, lower bound)`` (a vanishing contact can
-always be given a small force along ``u_i`` once its wedge is open).
+always be given a small force along ``u_i`` once its wedge is open). The CasADi solver
+computes the *closed* infimum (``a_i >= 0``) and no such floor. For three collinear
+contacts that is the strict infimum too (the other two contacts can balance any small
+force added at an unloaded one, so its cone never binds), but for 4-6 contacts it can lie
+below MATH.md's strict value where an unloaded contact's cone cannot take any force the
+others balance (see :mod:`.mu0_casadi`); for ``beta > 0`` the two coincide.
 
-``mu0`` values above ``1e10`` are reported as ``inf`` (feasible only at ``theta = pi/2``
-to within the bisection tolerance); the score is 0 either way.
+Contacts closer than ``COINCIDENT_DISTANCE`` (1e-9 m), or than ``1e-9`` of the grasp's
+extent, are coincident: the direction between them is rounding noise, so they raise
+:class:`~controlbasis_plugins.grasp.wrench.DegenerateGraspError` (a GraspError) rather
+than give a number. Malformed input (shapes, NaN/inf, zero normals) raises plain
+GraspError.
+
+``mu0`` values above ``MU0_CAP = 1e10`` are reported as ``inf`` by every path (feasible
+only at ``theta = pi/2`` to within the bisection tolerance); the score is 0 either way.
 """
 
 from __future__ import annotations
@@ -44,7 +58,7 @@ import numpy as np
 
 from controlbasis.errors import GraspError
 
-from .wrench import cross as _cross, plain_contacts, validate_contacts
+from .wrench import DegenerateGraspError, cross as _cross, plain_contacts, validate_contacts
 
 DEFAULT_BETA = 0.75
 THETA_TOLERANCE = 1e-10
@@ -55,6 +69,9 @@ CERTIFY_MARGIN = 1e-9
 """Radians: a computed theta is accepted when the feasibility test finds no force at
 theta - CERTIFY_MARGIN (and one at theta)."""
 
+COINCIDENT_DISTANCE = 1e-9
+"""Metres: contacts at most this far apart coincide (DegenerateGraspError), whatever the
+grasp's extent; so do contacts within ``_COINCIDENT`` of the extent."""
 _COINCIDENT = 1e-9  # relative to the grasp's extent
 _COLLINEAR = 1e-9  # |sin| of the triangle's smallest angle proxy
 _DEGENERATE_NORMAL = 1e-12
@@ -82,8 +99,18 @@ def check_beta(beta: float) -> float:
 def mu0(points: np.ndarray, normals: np.ndarray, beta: float = DEFAULT_BETA) -> float:
     """The grasp quality ``mu0`` of 2-6 contacts (``(k, 3)`` points in m, inward normals).
 
-    Raises GraspError for fewer than 2 or more than 6 contacts, wrong shapes, NaN/inf,
-    zero normals, coincident points, or (for 3 contacts) collinear points.
+    Two contacts and three non-collinear ones are solved exactly (MATH.md's strict
+    infimum for ``beta = 0``); three collinear contacts and 4-6 contacts by the CasADi
+    solver, which for ``beta = 0`` computes the *closed* infimum (``a_i >= 0``: a contact
+    may end up unloaded). For collinear triples that equals the strict one; for 4-6
+    contacts it may be lower where an unloaded contact's cone admits no force the others
+    can balance. For ``beta > 0`` every path gives MATH.md's value. Values above
+    ``MU0_CAP`` are ``inf``; normals perpendicular to the contact plane give ``inf``.
+
+    Raises DegenerateGraspError (a GraspError) for coincident points (closer than
+    ``COINCIDENT_DISTANCE`` or 1e-9 of the grasp's extent); plain GraspError for fewer
+    than 2 or more than 6 contacts, wrong shapes, NaN/inf, normals of length outside
+    [1e-6, 1e6], or a CasADi solve that does not converge.
     """
     beta = check_beta(beta)
     two = _two_contacts_fast(points, normals, beta)
@@ -101,14 +128,17 @@ def mu0(points: np.ndarray, normals: np.ndarray, beta: float = DEFAULT_BETA) -> 
     if k == 2:
         return _mu0_two_scalar(p.tolist(), n.tolist(), beta)
     if k == 3:
-        _check_triangle(p[None])
+        if _check_triangle(p[None])[0]:
+            return _casadi_solver(3, beta).mu0(p, n)
         return float(_mu0_three(p[None], n[None], beta, grid=64)[0])
     _check_distinct(p[None])
     return _casadi_solver(k, beta).mu0(p, n)
 
 
 def mu0_batch(points: np.ndarray, normals: np.ndarray, beta: float = DEFAULT_BETA) -> np.ndarray:
-    """``mu0`` of a stack of grasps ``(N, k, 3)``; returns ``(N,)``. Vectorised for k = 2, 3."""
+    """``mu0`` of a stack of grasps ``(N, k, 3)``; returns ``(N,)``. Vectorised for k = 2, 3
+    (collinear triples one by one through CasADi). As :func:`mu0`, also for ``beta = 0``
+    (closed infimum for 4-6 contacts) and the errors; one coincident grasp raises for all."""
     beta = check_beta(beta)
     p, n = validate_contacts(points, normals, min_contacts=2, batched=True)
     k = p.shape[1]
@@ -117,8 +147,16 @@ def mu0_batch(points: np.ndarray, normals: np.ndarray, beta: float = DEFAULT_BET
     if p.shape[0] == 0:
         return np.empty(0)
     if k == 3:
-        _check_triangle(p)
-        return _mu0_three(p, n, beta, grid=max(16, min(64, 16000 // p.shape[0])))
+        collinear = _check_triangle(p)
+        grid = max(16, min(64, 16000 // p.shape[0]))
+        if not collinear.any():
+            return _mu0_three(p, n, beta, grid=grid)
+        result = np.empty(p.shape[0])
+        if not collinear.all():
+            result[~collinear] = _mu0_three(p[~collinear], n[~collinear], beta, grid=grid)
+        solver = _casadi_solver(3, beta)
+        result[collinear] = [solver.mu0(pi, ni) for pi, ni in zip(p[collinear], n[collinear])]
+        return result
     _check_distinct(p)
     if k == 2:
         return _mu0_two(p, n, beta)
@@ -148,26 +186,23 @@ def _check_distinct(p: np.ndarray) -> None:
 
 def _raise_if_coincident(p: np.ndarray, gaps: np.ndarray, i: np.ndarray, j: np.ndarray) -> None:
     extent = (p.max(axis=1) - p.min(axis=1)).max(axis=-1)  # (N,)
-    bad = gaps <= _COINCIDENT * np.maximum(extent, 1e-300)[:, None]
+    bad = gaps <= np.maximum(_COINCIDENT * extent, COINCIDENT_DISTANCE)[:, None]
     if bad.any():
         g, pair = np.argwhere(bad)[0]
         where = f"grasp {g}: " if p.shape[0] > 1 else ""
-        raise GraspError(f"{where}contacts {i[pair]} and {j[pair]} coincide at {p[g, i[pair]].tolist()}")
+        raise DegenerateGraspError(
+            f"{where}contacts {i[pair]} and {j[pair]} coincide at {p[g, i[pair]].tolist()} "
+            f"({gaps[g, pair]:.3g} m apart)"
+        )
 
 
-def _check_triangle(p: np.ndarray) -> None:
-    """:func:`_check_distinct`, then whether three contacts are collinear."""
+def _check_triangle(p: np.ndarray) -> np.ndarray:
+    """:func:`_check_distinct`, then which of the ``N`` triples are collinear, ``(N,)`` bool
+    (the three-contact reduction does not hold for those)."""
     d = p[:, [1, 2, 2]] - p[:, [0, 0, 1]]  # the pairs in _pairs(3) order
     gaps = _norm(d)
     _raise_if_coincident(p, gaps, *_pairs(3))
-    bad = _norm(_cross(d[:, 0], d[:, 1])) <= _COLLINEAR * gaps.max(axis=-1) ** 2
-    if bad.any():
-        g = int(np.argmax(bad))
-        where = f"grasp {g}: " if p.shape[0] > 1 else ""
-        raise GraspError(
-            f"{where}three contacts are collinear ({p[g].tolist()}): the internal forces are not "
-            "the pairwise squeezes; mu0 is undefined for this reduction"
-        )
+    return _norm(_cross(d[:, 0], d[:, 1])) <= _COLLINEAR * gaps.max(axis=-1) ** 2
 
 
 def _norm(v: np.ndarray) -> np.ndarray:
@@ -188,8 +223,8 @@ def _mu0_two_scalar(p: list, n: list, beta: float) -> float:
     """:func:`_mu0_two` for one grasp in plain floats (numpy's per-call cost dominates here)."""
     e = [b - a for a, b in zip(p[0], p[1])]
     gap = math.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2)
-    if gap == 0.0:
-        raise GraspError(f"contacts 0 and 1 coincide at {p[0]}")
+    if gap <= COINCIDENT_DISTANCE:  # the relative test is moot: the extent is about the gap
+        raise DegenerateGraspError(f"contacts 0 and 1 coincide at {p[0]} ({gap:.3g} m apart)")
     c1 = (n[0][0] * e[0] + n[0][1] * e[1] + n[0][2] * e[2]) / gap
     c2 = -(n[1][0] * e[0] + n[1][1] * e[1] + n[1][2] * e[2]) / gap
     best = -1.0
@@ -197,7 +232,10 @@ def _mu0_two_scalar(p: list, n: list, beta: float) -> float:
         lo, hi = min(s * c1, s * c2), max(s * c1, s * c2)
         if lo > 0.0 and lo >= beta * hi - 1e-12:
             best = max(best, lo)
-    return math.sqrt(max(1.0 - best * best, 0.0)) / best if best > 0.0 else math.inf
+    if best <= 0.0:
+        return math.inf
+    mu = math.sqrt(max(1.0 - best * best, 0.0)) / best
+    return mu if mu <= MU0_CAP else math.inf
 
 
 def _mu0_two(p: np.ndarray, n: np.ndarray, beta: float) -> np.ndarray:
@@ -212,7 +250,7 @@ def _mu0_two(p: np.ndarray, n: np.ndarray, beta: float) -> np.ndarray:
         best = np.where(ok, np.maximum(best, lo), best)
     with np.errstate(divide="ignore"):
         mu = np.sqrt(np.maximum(1.0 - best**2, 0.0)) / best
-    return np.where(best > 0.0, mu, np.inf)
+    return np.where((best > 0.0) & (mu <= MU0_CAP), mu, np.inf)
 
 
 # --- three contacts: exact LP on the contact plane ------------------------------------------

@@ -20,7 +20,13 @@ approximation refined with cutting planes:
   cone, the slot of that contact is refilled with the tangent direction of its force
   (the deepest cut at that point).
 * The bracket ``[lower, upper]`` on ``theta = atan(mu)`` shrinks until narrower than
-  ``THETA_TOLERANCE``; the result is the upper end (a verified point achieves it).
+  ``THETA_TOLERANCE``; the result is the upper end. That is an angle a verified point
+  achieves (within ``CONE_TOLERANCE``), except after a *tolerance accept*: when bisection
+  lands on the same ``theta`` ``MAX_REPEATS`` times (the cuts refined each time, daqp's
+  polyhedron still feasible, its verified point still needing more than ``theta +
+  CONE_TOLERANCE``), ``upper`` is set to that ``theta`` with no point checked to achieve
+  it, accepting the solvers' tolerance; ``solver.tolerance_accepts`` counts these.
+  Values above ``MU0_CAP`` (and ``theta = pi/2``) are reported as ``inf``, as in :mod:`.mu0`.
 
 The solver is built once per contact count and reused: every call only passes new
 numbers (points, normals, ``theta``, cut directions) into the same sparsity pattern.
@@ -28,9 +34,11 @@ For ``beta = 0`` this solver computes the *closed* infimum (rows ``a_i >= 0``: a
 may end up unloaded, and then needs no friction). The strict infimum (``a_i > 0``) can be
 larger where an unloaded contact's cone cannot take any internal force, e.g. a normal far
 out of the plane of three contacts; the exact three-contact path in :mod:`.mu0` handles
-that case, and for planar grasps the two agree. (Normalising ``a_i = 1`` per contact makes
-it exact in principle, but the minimum-norm point then diverges as ``mu`` approaches the
-infimum and daqp misjudges feasibility.)
+that case, and for planar grasps the two agree; so they do for three collinear contacts
+(which :mod:`.mu0` sends here), where the other two can balance any small force added at
+an unloaded contact. (Normalising ``a_i = 1`` per contact makes it exact in principle, but
+the minimum-norm point then diverges as ``mu`` approaches the infimum and daqp misjudges
+feasibility.)
 """
 
 from __future__ import annotations
@@ -46,15 +54,18 @@ from .wrench import validate_contacts
 STATIC_CUTS = 8
 ADAPTIVE_CUTS = 8
 MAX_SOLVES = 400
+"""QP solves per bracketing; exceeding it raises GraspError (never observed on the test grasps)."""
 MAX_REPEATS = 4
-"""Per bracketing; exceeding it raises GraspError (never observed on the test grasps)."""
+"""Bisection steps in a row at the same theta (cuts refined after each) before that theta
+is accepted as the upper end without a verified point there (``tolerance_accepts``)."""
 VERIFY_TOLERANCE = 1e-7
 """Linear rows of a returned point must hold to this, scaled by max(1, |f|)."""
 CONE_TOLERANCE = 1e-10
+"""Radians: a point whose forces need at most theta + this passes the cone check at theta
+(and daqp's point passes the cut rows within 1e3 times this, per unit force)."""
 UNLOADED = 1e-7
 """A contact whose force is below this fraction of the largest counts as unloaded (beta = 0:
 it needs no friction; daqp cannot resolve the direction of a force of that size)."""
-"""Radians: a point whose forces need at most theta + this passes the cone check at theta."""
 
 # Measured: with daqp's defaults (and even primal_tol = 1e-10 alone) it reported success for
 # points violating a cut by 1.4e-6; zero_tol = 1e-15 made the same verdict come out right.

@@ -7,10 +7,10 @@ least angle on the edges of the load-sharing hexagon, certified by the exact
 Fourier-Motzkin feasibility test just below and at it. See :mod:`.mu0` for the reduction.
 
 It answers only where it can certify; it returns None for everything else (malformed or
-degenerate input, which the vectorised path then reports; ``beta`` of 0 or 1; the grasps,
-about 1 in 60, whose least angle lies inside the hexagon) and the caller takes the
-vectorised path. Its answers agree with that path's to rounding (the tests hold them to
-1e-12 rad).
+degenerate input, which the general path then reports or, for collinear contacts, solves;
+``beta`` of 0 or 1; the grasps, about 1 in 60, whose least angle lies inside the hexagon)
+and the caller takes the general path. Its answers agree with that path's to rounding
+(the tests hold them to 1e-12 rad).
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ def _contacts(points, normals) -> tuple[list, list] | None:
     sides = [_minus(p[1], p[0]), _minus(p[2], p[0]), _minus(p[2], p[1])]
     gaps = [math.sqrt(_dot(d, d)) for d in sides]
     extent = max(max(axis) - min(axis) for axis in zip(*p))
-    if min(gaps) <= exact._COINCIDENT * max(extent, 1e-300):
+    if min(gaps) <= max(exact._COINCIDENT * extent, exact.COINCIDENT_DISTANCE):
         return None
     area = _cross(sides[0], sides[1])
     if math.sqrt(_dot(area, area)) <= exact._COLLINEAR * max(gaps) ** 2:

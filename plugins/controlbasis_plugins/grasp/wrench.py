@@ -19,7 +19,14 @@ Choices, and why:
 
 Functions taking ``(k, 3)`` arrays validate their input and raise
 :class:`~controlbasis.errors.GraspError`; the ``*_batch`` variants take ``(N, k, 3)``
-stacks, validate once for the whole stack, and return one result per grasp.
+stacks, validate once for the whole stack, and return one result per grasp. Normals are
+directions: any length in ``[NORMAL_LENGTH_MIN, NORMAL_LENGTH_MAX]`` is accepted and
+normalised; a length outside that band (a zero or cancelled difference, an overflowed or
+mis-scaled value) raises, as NaN and inf do, never giving a silent number.
+
+:class:`DegenerateGraspError` (a GraspError) marks well-formed input whose *geometry* is
+degenerate (coincident contacts), which callers may score as carrying no internal force;
+malformed input (wrong shapes, NaN/inf, zero or tiny normals) raises plain GraspError.
 """
 
 from __future__ import annotations
@@ -28,12 +35,18 @@ import math
 
 import numpy as np
 
-from controlbasis.errors import GraspError
+from controlbasis.errors import DegenerateGraspError, GraspError
 
 DEFAULT_LENGTH_SCALE = 0.05
 """Metres; the paper's object scale, dividing torques so they are commensurate with forces."""
 
-_MIN_NORMAL = 1e-12
+NORMAL_LENGTH_MIN = 1e-6
+"""Normals shorter than this (dimensionless; a normal is a direction, nominally of length
+1) are refused as zero: such a vector is a cancelled difference whose direction is noise."""
+NORMAL_LENGTH_MAX = 1e6
+"""Normals longer than this are refused (beyond about 1e154 their squared length
+overflows, which would otherwise turn them into zero normals)."""
+_MIN_NORMAL, _MAX_NORMAL = NORMAL_LENGTH_MIN, NORMAL_LENGTH_MAX
 
 
 def validate_contacts(
@@ -42,7 +55,8 @@ def validate_contacts(
     """Return float copies of ``points`` and unit ``normals``; raise GraspError if unusable.
 
     Shapes must be ``(k, 3)`` (or ``(N, k, 3)`` when ``batched``) with ``k >= min_contacts``;
-    every entry finite; no normal shorter than 1e-12.
+    every entry finite; every normal's length within ``[NORMAL_LENGTH_MIN,
+    NORMAL_LENGTH_MAX]`` = [1e-6, 1e6] (then normalised).
     """
     want = "(N, k, 3)" if batched else "(k, 3)"
     ndim = 3 if batched else 2
@@ -62,9 +76,12 @@ def validate_contacts(
     if not np.isfinite(n).all():
         raise GraspError(f"normals contain NaN or inf: {_first_bad(n)}")
     length = row_norms(n, keepdims=True)
-    if (length < _MIN_NORMAL).any():
-        where = np.argwhere(length[..., 0] < _MIN_NORMAL)[0].tolist()
-        raise GraspError(f"normal at index {where} is zero (length {length[tuple(where)][0]:.3g})")
+    if length.size and not (_MIN_NORMAL <= length.min() and length.max() <= _MAX_NORMAL):
+        where = np.argwhere((length[..., 0] < _MIN_NORMAL) | (length[..., 0] > _MAX_NORMAL))[0].tolist()
+        size = length[tuple(where)][0]
+        if size < _MIN_NORMAL:
+            raise GraspError(f"normal at index {where} is zero (length {size:.3g} < {_MIN_NORMAL:g})")
+        raise GraspError(f"normal at index {where} is not a direction (length {size:.3g} > {_MAX_NORMAL:g})")
     return p, n / length
 
 
@@ -82,7 +99,7 @@ def plain_contacts(points, normals, k: int) -> tuple[list, list] | None:
     if not all(map(math.isfinite, [c for v in p + n for c in v])):
         return None
     lengths = [math.hypot(*v) for v in n]
-    if min(lengths) < _MIN_NORMAL:
+    if min(lengths) < _MIN_NORMAL or max(lengths) > _MAX_NORMAL:
         return None
     return p, [[c / length for c in v] for v, length in zip(n, lengths)]
 
