@@ -156,6 +156,8 @@ def compose_basis(
                 if s.effector in by_name and by_name[s.effector].type == potential.effector_type
             ]
             for subset in _subsets(channels, potential.min_count, potential.max_count):
+                if len({e.name for _, e in subset}) < len(subset):
+                    continue  # two sensors on one effector: a controller binds an effector once
                 labels = tuple(e.label for _, e in subset)
                 controllers.append(
                     ControllerSpec(
@@ -181,8 +183,27 @@ def compose_basis(
                             labels=labels,
                         )
                     )
-    names = [c.name for c in controllers]
-    duplicates = sorted({n for n in names if names.count(n) > 1})
-    if duplicates:
-        raise RobotError(f"{robot}: two potentials compose controllers with the same name: {duplicates}")
+    _refuse_duplicate_names(robot, controllers)
     return ControlBasis(robot=robot, controllers=tuple(controllers))
+
+
+def _refuse_duplicate_names(robot: str, controllers: list[ControllerSpec]) -> None:
+    """Controller names identify controllers: two with one name is a :class:`RobotError`
+    naming the potentials and the resources of both."""
+    first: dict[str, ControllerSpec] = {}
+    for c in controllers:
+        other = first.setdefault(c.name, c)
+        if other is c:
+            continue
+        if other.potential != c.potential:
+            why = f"potentials {other.potential!r} and {c.potential!r} share the prefix of the name"
+        elif set(other.effectors) == set(c.effectors):
+            why = (f"potential {c.potential!r} binds one sensor per effector, and an effector carries "
+                   f"two of its sensors")
+        else:
+            why = f"potential {c.potential!r} gives both the same labels"
+        raise RobotError(
+            f"{robot}: controller {c.name!r} is composed twice: by potential {other.potential!r} from sensors "
+            f"{', '.join(other.sensors)} and effectors {', '.join(other.effectors)}, and by potential "
+            f"{c.potential!r} from sensors {', '.join(c.sensors)} and effectors {', '.join(c.effectors)} ({why})"
+        )

@@ -7,6 +7,7 @@ cites where each number comes from.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from .errors import RobotError, unknown_name
 from .paths import robots_dir
 from .resources import Effector, Sensor
-from .validation import read_toml, validate
+from .validation import LocatedValueError, read_toml, validate
 
 _NAME = r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*$"
 
@@ -52,16 +53,22 @@ class RobotModel(_Strict):
 
     @model_validator(mode="after")
     def _consistent(self) -> "RobotModel":
-        for kind, items in (("effector", self.effectors), ("sensor", self.sensors)):
-            names = [i.name for i in items]
-            dup = sorted({n for n in names if names.count(n) > 1})
-            if dup:
-                raise ValueError(f"duplicate {kind} names {dup}")
+        # Names identify resources; labels name controllers (grasp(T,1)): both must be unique.
+        for table, items in (("effectors", self.effectors), ("sensors", self.sensors)):
+            for key in ("name", "label"):
+                first: dict[str, int] = {}
+                for j, item in enumerate(items):
+                    value = getattr(item, key)
+                    if value in first:
+                        raise LocatedValueError(
+                            (table, j, key), f"duplicate {table[:-1]} {key}: {table}[{first[value]}] has it too", value
+                        )
+                    first[value] = j
         effector_names = [e.name for e in self.effectors]
-        for sensor in self.sensors:
+        for j, sensor in enumerate(self.sensors):
             if sensor.effector is not None and sensor.effector not in effector_names:
-                raise ValueError(unknown_name("effector", sensor.effector, effector_names,
-                                              where=f"sensor {sensor.name!r}"))
+                raise LocatedValueError(("sensors", j, "effector"),
+                                        unknown_name("effector", sensor.effector, effector_names))
         return self
 
 
@@ -71,6 +78,8 @@ class Robot:
     def __init__(self, model: RobotModel, directory: Path | None = None):
         self.model = model
         self.directory = directory
+        # The file the robot was read from, for messages (``<robot NAME>`` for one built in code).
+        self.source = str(directory / "robot.toml") if directory is not None else f"<robot {model.name}>"
         self.sensors = tuple(Sensor(s.name, s.type, s.label, s.effector, s.link) for s in model.sensors)
         self.effectors = tuple(Effector(e.name, e.type, e.label, tuple(e.joints)) for e in model.effectors)
 
@@ -97,22 +106,40 @@ def available_robots() -> list[str]:
     return sorted(p.parent.name for p in root.glob("*/robot.toml")) if root.is_dir() else []
 
 
+def is_robot_path(robot: str | Path) -> bool:
+    """Whether a robot value is a path (absolute, with a folder separator, or naming a
+    ``.toml`` file: ``./myhand``, ``r1/robot.toml``) rather than a name under ``robots/``."""
+    text = str(robot)
+    return "/" in text or os.sep in text or text.endswith(".toml") or Path(text).is_absolute()
+
+
+def absolute(path: str | Path) -> Path:
+    """*path* made absolute and resolved (as far as the file system lets: a path with a NUL
+    is only made absolute)."""
+    try:
+        return Path(path).resolve()
+    except (OSError, ValueError):
+        return Path(os.path.abspath(path))
+
+
 def load_robot(name_or_path: str | Path) -> Robot:
-    """Load ``robots/NAME/robot.toml`` (or a folder / file path: absolute, with a folder
-    part, or starting ``./``) and validate it."""
+    """Load ``robots/NAME/robot.toml``, or a path (a folder holding ``robot.toml``, or the
+    file itself): absolute, or relative to the working folder; and validate it. A value is
+    a path if it is absolute, has a folder separator or ends ``.toml``."""
+    text = str(name_or_path)
     candidate = Path(name_or_path)
-    if candidate.suffix == ".toml" and candidate.is_file():
-        path = candidate
-    elif (candidate / "robot.toml").is_file() and (candidate.is_absolute() or len(candidate.parts) > 1
-                                                   or str(name_or_path).startswith(("./", "../"))):
-        path = candidate / "robot.toml"
-    else:
-        path = robots_dir() / str(name_or_path) / "robot.toml"
+    if is_robot_path(text):
+        path = candidate if candidate.suffix == ".toml" and not candidate.is_dir() else candidate / "robot.toml"
         if not path.is_file():
-            raise RobotError(unknown_name("robot", str(name_or_path), available_robots(), where=str(robots_dir())))
+            raise RobotError(f"{absolute(path)} not found")
+    else:
+        path = robots_dir() / text / "robot.toml"
+        if not path.is_file():
+            raise RobotError(unknown_name("robot", text, available_robots(), where=str(robots_dir())))
     data = read_toml(path, RobotError)
     model = validate(RobotModel, data, str(path), RobotError)
     robot = Robot(model, path.parent)
+    robot.source = str(path)
     if robot.urdf_path is not None and not robot.urdf_path.is_file():
         raise RobotError(f"{path}: urdf: file not found (got {model.urdf!r})")
     return robot

@@ -13,15 +13,31 @@ import fnmatch
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    Strict,
+    field_validator,
+    model_validator,
+)
 
 from .errors import ScheduleError, did_you_mean
-from .validation import read_toml, validate
+from .robot import absolute, is_robot_path
+from .validation import LocatedValueError, read_toml, validate
 
 if TYPE_CHECKING:
     from .resources import ControlBasis
 
 _NAME = r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*$"
+
+# Strict scalars: "100" is not an integer, 1 is not true; an integer is still a float.
+Int = Annotated[int, Strict()]
+Float = Annotated[float, Strict()]
+Bool = Annotated[bool, Strict()]
+
+RESERVED_EVENTS = ("reset",)
+"""Event names a stage may not end on: ``reset`` ends every trial (see :mod:`.supervision`)."""
 
 
 class _Strict(BaseModel):
@@ -41,14 +57,14 @@ class MaxRunning(_Strict):
     """At most ``count`` controllers run at the same time."""
 
     kind: Literal["max_running"]
-    count: int = Field(ge=1)
+    count: Int = Field(ge=1)
 
 
 class MinEngagedForRelease(_Strict):
     """A finger may be released only while at least ``count`` fingers are engaged."""
 
     kind: Literal["min_engaged_for_release"]
-    count: int = Field(ge=1)
+    count: Int = Field(ge=1)
 
 
 class ForbidTogether(_Strict):
@@ -80,7 +96,14 @@ class Until(_Strict):
     (whichever comes first). The stage's end event is ``event`` or ``<stage>.done``."""
 
     event: str | None = Field(default=None, pattern=_NAME)
-    trials: int | None = Field(default=None, ge=1)
+    trials: Int | None = Field(default=None, ge=1)
+
+    @field_validator("event")
+    @classmethod
+    def _not_reserved(cls, event: str | None) -> str | None:
+        if event in RESERVED_EVENTS:
+            raise ValueError(f"{event!r} is reserved (the event that ends every trial); name the stage's end event otherwise")
+        return event
 
     @model_validator(mode="after")
     def _something(self) -> "Until":
@@ -112,19 +135,19 @@ class Learning(_Strict):
     ``trace_decay`` is Watkins's Q(lambda) and ``double`` double Q-learning, one or the
     other (see :class:`controlbasis.learning.qlearning.QLearner`)."""
 
-    alpha: float = Field(default=0.1, gt=0, le=1)
-    gamma: float = Field(default=1.0, ge=0, le=1)
-    temperature_start: float = Field(default=0.5, gt=0)
-    temperature_min: float = Field(default=0.01, ge=0)
-    temperature_decay: float = Field(default=0.997, gt=0, le=1)
-    initial_q: float = 0.0
-    sample_average: bool = False
-    step_exponent: float = Field(default=1.0, gt=0.5, le=1)
-    trace_decay: float = Field(
+    alpha: Float = Field(default=0.1, gt=0, le=1)
+    gamma: Float = Field(default=1.0, ge=0, le=1)
+    temperature_start: Float = Field(default=0.5, gt=0)
+    temperature_min: Float = Field(default=0.01, ge=0)
+    temperature_decay: Float = Field(default=0.997, gt=0, le=1)
+    initial_q: Float = 0.0
+    sample_average: Bool = False
+    step_exponent: Float = Field(default=1.0, gt=0.5, le=1)
+    trace_decay: Float = Field(
         default=0.0, ge=0, le=1,
         description="lambda of Watkins's Q(lambda); 0: one-step Q-learning",
     )
-    double: bool = Field(
+    double: Bool = Field(
         default=False,
         description="double Q-learning: two tables, one picks the next action, the other values it",
     )
@@ -142,10 +165,10 @@ class Trials(_Strict):
     """Trial counts: model-building epochs per controller and family (tau), training and
     evaluation trials, and the probe timeout of one trial."""
 
-    model_epochs: int = Field(default=35, ge=0)
-    training: int = Field(default=0, ge=0)
-    evaluation: int = Field(default=100, ge=0)
-    timeout_probes: int = Field(default=50, ge=1)
+    model_epochs: Int = Field(default=35, ge=0)
+    training: Int = Field(default=0, ge=0)
+    evaluation: Int = Field(default=100, ge=0)
+    timeout_probes: Int = Field(default=50, ge=1)
 
 
 class Schedule(_Strict):
@@ -153,8 +176,8 @@ class Schedule(_Strict):
 
     name: str = Field(pattern=_NAME)
     description: str = ""
-    robot: str  # a name under robots/, or a folder: absolute, or "./..." relative to the schedule file
-    seed: int = Field(default=0, ge=0)
+    robot: str  # a name under robots/, or a path (a folder or its robot.toml): absolute, or relative to the schedule file
+    seed: Int = Field(default=0, ge=0)
     experiment: str | None = None
     plugins: tuple[str, ...] = ()
     objects: tuple[str, ...] = ()
@@ -168,25 +191,36 @@ class Schedule(_Strict):
     @model_validator(mode="after")
     def _stages(self) -> "Schedule":
         if not self.stages:
-            raise ValueError("at least one stage is needed")
-        names = [s.name for s in self.stages]
-        dup = sorted({n for n in names if names.count(n) > 1})
-        if dup:
-            raise ValueError(f"duplicate stage names {dup}")
-        for stage in self.stages[:-1]:
+            raise LocatedValueError(("stages",), "at least one stage is needed")
+        first: dict[str, int] = {}
+        for i, stage in enumerate(self.stages):
+            if stage.name in first:
+                raise LocatedValueError(("stages", i, "name"), f"duplicate stage name: stages[{first[stage.name]}] "
+                                        "has it too", stage.name)
+            first[stage.name] = i
+        for i, stage in enumerate(self.stages[:-1]):
             if stage.until is None:
-                raise ValueError(f"stage {stage.name!r} is not the last, so it needs 'until'")
+                raise LocatedValueError(("stages", i), f"stage {stage.name!r} is not the last, so it needs 'until'")
         return self
 
 
 def load_schedule(path: str | Path) -> Schedule:
     """Read and validate the form of a schedule file; raise :class:`ScheduleError`. A
-    ``robot`` starting ``./`` or ``../`` is a folder relative to the file, made absolute."""
+    ``robot`` that is a path (see :func:`.robot.is_robot_path`) and not absolute is relative to
+    the file; it is made absolute, and must exist."""
     path = Path(path)
     data = read_toml(path, ScheduleError)
     schedule = validate(Schedule, data, str(path), ScheduleError)
-    if schedule.robot.startswith(("./", "../")):  # a robot folder beside the schedule
-        schedule = schedule.model_copy(update={"robot": str((path.parent / schedule.robot).resolve())})
+    robot = schedule.robot
+    if is_robot_path(robot) and not Path(robot).is_absolute():  # a robot beside the schedule
+        where = absolute(path.parent / robot)
+        toml = where if robot.endswith(".toml") else where / "robot.toml"
+        if not toml.is_file():
+            paths = "paths starting ./" if robot.startswith(("./", "../")) else "robot paths"
+            raise ScheduleError(
+                f"{path}: robot: {toml} not found ({paths} are relative to the schedule file) (got {robot!r})"
+            )
+        schedule = schedule.model_copy(update={"robot": str(where)})
     object.__setattr__(schedule, "_source", str(path))
     return schedule
 
@@ -241,7 +275,14 @@ def check_against(
     dup = sorted({e for e in events if events.count(e) > 1})
     if dup:
         raise ScheduleError(f"{where}: stages: two stages end on the same event {dup}")
+    bound = sorted({e for c in basis for e in c.effectors})
     for i, rule in enumerate(schedule.rules):
+        if isinstance(rule, MinEngagedForRelease) and rule.count > len(bound):
+            raise ScheduleError(
+                f"{where}: rules[{i}].count: min_engaged_for_release needs {rule.count} engaged effectors, but the "
+                f"controllers of robot {basis.robot!r} bind only {len(bound)} ({', '.join(bound) or 'none'}), "
+                f"so no finger could ever be released (got {rule.count})"
+            )
         if isinstance(rule, ForbidTogether):
             for j, pattern in enumerate(rule.controllers):
                 need_controllers(pattern, f"rules[{i}].controllers[{j}]")

@@ -14,15 +14,23 @@ The **plant** is composed from the resources:
 ends are not. The **specifications** are the schedule's rules plus stage gating (a
 controller or learner a stage has not unlocked is never enabled in it). The supervisor is
 the supremal controllable, nonblocking sublanguage of their product.
+
+Only the controllers some stage unlocks (and the effectors they bind) are in the plant: one
+no stage unlocks would never start, so leaving it out changes no behaviour. The plant has
+about ``3^controllers x 2^effectors x stages`` states; above :data:`MAX_PLANT_STATES` the
+schedule is refused before anything is built. After synthesis, a stage whose unlocked
+controllers the rules never let start, and a controller never let start in any stage that
+unlocks it, are refused too.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass
 
 from .deds import Automaton, SupervisorExecutor, product, supremal_controllable
-from .errors import ScheduleError, SupervisorError
+from .errors import ScheduleError
 from .resources import ControlBasis, ControllerSpec
 from .schedule import (
     ExclusiveEffectors,
@@ -38,6 +46,14 @@ from .schedule import (
 INACTIVE, RUNNING, CONVERGED = "inactive", "running", "converged"
 RESET = "reset"
 """The controllable end-of-trial event: every controller stops, every effector is freed."""
+
+MAX_PLANT_STATES = 250_000
+"""The largest plant :func:`synthesise` builds (its states, estimated before building it as
+``3^controllers x 2^effectors x stages``). Synthesis near the limit takes about 10 s and
+500 MB (eight controllers of a four-fingered hand, two stages: 209,952 states); the
+built-in schedules' plants have at most a few thousand states; a four-fingered hand with
+all eleven controllers unlocked would have millions and exhaust memory. Unlock fewer
+controllers (``stages[].controllers``) to stay below it."""
 
 
 def release_event(effector: str) -> str:
@@ -243,22 +259,51 @@ def _product_all(automata: list[Automaton]) -> Automaton:
     return result
 
 
+def unlocked_controllers(schedule: Schedule, basis: ControlBasis) -> list[list[str]]:
+    """For each stage, the names of the controllers it unlocks, in basis order."""
+    result = []
+    for stage in schedule.stages:
+        matched = {n for p in stage.controllers for n in match_controllers(p, basis.names)}
+        result.append([n for n in basis.names if n in matched])
+    return result
+
+
+def plant_size(controllers: int, effectors: int, stages: int) -> int:
+    """The number of states of the plant of *controllers*, *effectors* and *stages* (each
+    controller 3 states, each effector 2, the stage clock one per stage; all reachable)."""
+    return 3**controllers * 2**effectors * stages
+
+
 def synthesise(schedule: Schedule, basis: ControlBasis) -> Synthesis:
     """Compose plant and specifications for *schedule* and synthesise the supervisor.
 
-    Raises :class:`ScheduleError` when the rules leave no nonblocking supervisor.
+    Raises :class:`ScheduleError` when the plant would be too large
+    (:data:`MAX_PLANT_STATES`), when the rules leave no nonblocking supervisor, or when
+    they leave a stage or an unlocked controller nothing to start.
     """
     learners = sorted({n for s in schedule.stages for n in s.learners})
+    unlocked = unlocked_controllers(schedule, basis)
+    anywhere = {n for names in unlocked for n in names}
+    # The plant's controllers: those some stage unlocks (the others never start).
+    active = ControlBasis(robot=basis.robot, controllers=tuple(c for c in basis if c.name in anywhere))
     users: dict[str, list[ControllerSpec]] = {}
-    for c in basis:
+    for c in active:
         for effector in c.effectors:
             users.setdefault(effector, []).append(c)
-    plants = [_controller_plant(c) for c in basis]
+    size = plant_size(len(active), len(users), len(schedule.stages))
+    if size > MAX_PLANT_STATES:
+        raise ScheduleError(
+            f"{source_of(schedule)}: stages: the stages unlock {len(active)} controllers over {len(users)} "
+            f"effectors, a plant of 3^{len(active)} x 2^{len(users)} x {len(schedule.stages)} stage(s) = "
+            f"{size:,} states, more than the {MAX_PLANT_STATES:,} synthesis allows; unlock fewer controllers "
+            f"(stages[].controllers)"
+        )
+    plants = [_controller_plant(c) for c in active]
     plants += [_effector_plant(e, cs) for e, cs in users.items()]
     plants.append(_stage_plant(schedule))
     if learners:
         plants.append(_learner_plant(learners))
-    specs = [_stage_gating_spec(schedule, basis, learners)]
+    specs = [_stage_gating_spec(schedule, active, learners)]
     for rule in schedule.rules:
         if isinstance(rule, ExclusiveEffectors):
             specs += [_exclusive_spec(e, cs) for e, cs in users.items() if len(cs) > 1]
@@ -266,22 +311,24 @@ def synthesise(schedule: Schedule, basis: ControlBasis) -> Synthesis:
             specs.append(
                 _status_spec(
                     f"at most {rule.count} running",
-                    list(basis),
+                    list(active),
                     lambda s, n=rule.count: s.count(RUNNING) <= n,
                 )
             )
         elif isinstance(rule, MinEngagedForRelease):
-            specs.append(_release_spec(sorted(users), users, rule.count, basis))
+            specs.append(_release_spec(sorted(users), users, rule.count, active))
         elif isinstance(rule, ForbidTogether):
             group = sorted({n for p in rule.controllers for n in match_controllers(p, basis.names)})
+            if not set(group) <= anywhere:
+                continue  # one of them never starts: they never all run
             specs.append(
                 _status_spec(
                     f"forbid {group}", [basis[n] for n in group], lambda s: s.count(RUNNING) < len(s)
                 )
             )
         elif isinstance(rule, Precedes):
-            first = [basis[n] for n in match_controllers(rule.first, basis.names)]
-            then = [basis[n] for p in rule.then for n in match_controllers(p, basis.names)]
+            first = [active[n] for n in match_controllers(rule.first, active.names)]
+            then = [active[n] for p in rule.then for n in match_controllers(p, active.names)]
             specs.append(_precedes_spec(first, then))
     plant = _product_all(plants)
     specification = _product_all(specs)
@@ -291,21 +338,54 @@ def synthesise(schedule: Schedule, basis: ControlBasis) -> Synthesis:
             f"{source_of(schedule)}: rules: the rules leave no nonblocking supervisor "
             f"(the supremal controllable sublanguage is empty)"
         )
-    _refuse_dead_controllers(schedule, basis, supervisor)
+    _refuse_dead_controllers(schedule, basis, unlocked, supervisor)
     return Synthesis(plant, specification, supervisor, basis, tuple(learners))
 
 
-def _refuse_dead_controllers(schedule: Schedule, basis: ControlBasis, supervisor: Automaton) -> None:
-    """A controller a stage unlocks but the supervisor never lets start is a rule error."""
-    started = {event for _, event, _ in supervisor.transitions()}
-    for i, stage in enumerate(schedule.stages):
-        for pattern in stage.controllers:
-            for name in match_controllers(pattern, basis.names):
-                if basis[name].start_event not in started:
-                    raise ScheduleError(
-                        f"{source_of(schedule)}: stages[{i}].controllers: stage {stage.name!r} unlocks {name!r}, "
-                        f"but the rules never let it start"
-                    )
+def started_per_stage(schedule: Schedule, supervisor: Automaton) -> list[set[str]]:
+    """For each stage, the events the supervisor allows in it: a walk of the supervisor
+    from its initial state, moving to the next stage on each stage's end event."""
+    stages = schedule.stages
+    ends = {s.end_event: i for i, s in enumerate(stages) if s.end_event}
+    allowed: list[set[str]] = [set() for _ in stages]
+    stage_of = {supervisor.initial: 0}
+    queue = deque([supervisor.initial])
+    while queue:
+        state = queue.popleft()
+        k = stage_of[state]
+        for event, target in supervisor.successors(state).items():
+            allowed[k].add(event)
+            if target not in stage_of:
+                stage_of[target] = k + 1 if ends.get(event) == k else k
+                queue.append(target)
+    return allowed
+
+
+def _refuse_dead_controllers(
+    schedule: Schedule, basis: ControlBasis, unlocked: list[list[str]], supervisor: Automaton
+) -> None:
+    """A schedule whose stages unlock no controller, a controller a stage unlocks but the
+    supervisor never lets start, and a stage in which none of the controllers it unlocks
+    can start are rule errors. (A stage may unlock none, e.g. to learn, if another does.)"""
+    where = source_of(schedule)
+    if not any(unlocked):
+        raise ScheduleError(f"{where}: stages: no stage unlocks a controller (every stage has controllers = [])")
+    allowed = started_per_stage(schedule, supervisor)
+    started = set().union(*allowed)
+    for i, (stage, names) in enumerate(zip(schedule.stages, unlocked)):
+        for name in names:
+            if basis[name].start_event not in started:
+                raise ScheduleError(
+                    f"{where}: stages[{i}].controllers: stage {stage.name!r} unlocks {name!r}, "
+                    f"but the rules never let it start"
+                )
+    for i, (stage, names) in enumerate(zip(schedule.stages, unlocked)):
+        if names and not any(basis[n].start_event in allowed[i] for n in names):
+            listed = ", ".join(names[:8]) + (" ..." if len(names) > 8 else "")
+            raise ScheduleError(
+                f"{where}: stages[{i}].controllers: in stage {stage.name!r} the rules let none of the controllers "
+                f"it unlocks start ({listed})"
+            )
 
 
 def stage_automaton(schedule: Schedule) -> Automaton:
@@ -313,9 +393,5 @@ def stage_automaton(schedule: Schedule) -> Automaton:
     return _stage_plant(schedule)
 
 
-def ensure_enabled(executor: SupervisorExecutor, event: str) -> None:
-    if event not in executor.enabled():
-        raise SupervisorError(f"event {event!r} is disabled in supervisor state {executor.state!r}")
-
-
-__all__ = ["Synthesis", "synthesise", "stage_automaton", "build_automaton", "release_event", "learn_event"]
+__all__ = ["Synthesis", "synthesise", "stage_automaton", "build_automaton", "release_event", "learn_event",
+           "MAX_PLANT_STATES"]

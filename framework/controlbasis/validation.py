@@ -25,48 +25,152 @@ def key_path(loc: tuple) -> str:
     return out or "(top level)"
 
 
+class LocatedValueError(ValueError):
+    """A validator's error about one key of the table it validates: *loc* is the key path
+    below that table (``("sensors", 1, "effector")``), *value* the bad value (not shown if
+    not given). :func:`describe_validation_error` reports it at that path."""
+
+    _NOTHING = object()
+
+    def __init__(self, loc: tuple, message: str, value: Any = _NOTHING):
+        super().__init__(message)
+        self.loc = tuple(loc)
+        self.message = message
+        self.value = value
+
+    @property
+    def has_value(self) -> bool:
+        return self.value is not LocatedValueError._NOTHING
+
+
+_ARRAY_TYPES = {"tuple_type", "list_type", "set_type", "frozen_set_type"}
+_TABLE_TYPES = {"model_type", "model_attributes_type", "dict_type"}
+
+
 def describe_validation_error(source: str, exc: pydantic.ValidationError,
                               model: type[pydantic.BaseModel] | None = None) -> str:
     """One message: file, key path, what is wrong, the bad value; and how many more. With
     the *model* validated against, an unknown key gets a did-you-mean among the keys its
-    table takes."""
+    table takes, a missing or unknown union tag (a rule's ``kind``) the tags it may take,
+    and the key path loses the union tags pydantic adds (``rules[0].count``, not
+    ``rules[0].max_running.count``)."""
     errors = exc.errors(include_url=False)
     # A misspelt key is also a missing one; the unknown key is the one that says why.
     first = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
-    # Discriminated unions add the tag to the location; it helps nobody in a message.
-    loc = tuple(p for p in first["loc"] if not (isinstance(p, str) and p.startswith("function-")))
+    raw_loc = tuple(first["loc"])
+    loc = _clean_loc(model, raw_loc)
+    kind = first["type"]
     message = first["msg"]
-    if first["type"] == "extra_forbidden":
+    value = first.get("input")
+    shown = kind != "missing"
+    if kind == "extra_forbidden":
         message = "unknown key"
         if model is not None and loc and isinstance(loc[-1], str):
-            message += did_you_mean(loc[-1], _keys_at(model, first["loc"][:-1]))
-    elif first["type"] == "value_error":  # a validator's own message, without pydantic's prefix
+            message += did_you_mean(loc[-1], _keys_at(model, raw_loc[:-1]))
+    elif kind == "value_error":  # a validator's own message, without pydantic's prefix
         message = message.removeprefix("Value error, ")
-    value = first.get("input")
-    shown = "" if isinstance(value, (dict, list)) or first["type"] == "missing" else f" (got {value!r})"
+        error = (first.get("ctx") or {}).get("error")
+        if isinstance(error, LocatedValueError):
+            loc += error.loc
+            message = error.message
+            shown, value = error.has_value, error.value
+    elif kind in _ARRAY_TYPES:
+        message = "expected an array"
+        key = loc[-1] if loc and isinstance(loc[-1], str) else None
+        if isinstance(value, dict) and key is not None and model is not None and _models_at(model, raw_loc + (0,)):
+            message += f" (use [[{key}]] tables, not [{key}])"
+    elif kind in _TABLE_TYPES:
+        message = "expected a table"
+    elif kind in ("union_tag_not_found", "union_tag_invalid"):
+        ctx = first.get("ctx") or {}
+        discriminator = str(ctx.get("discriminator", "kind")).strip("'\"")
+        tags = _tags_at(model, raw_loc, discriminator) if model is not None else []
+        if not tags and ctx.get("expected_tags"):
+            tags = [t.strip().strip("'\"") for t in str(ctx["expected_tags"]).split(",")]
+        listed = ", ".join(repr(t) for t in tags)
+        shown = False
+        if kind == "union_tag_not_found":
+            message = f"missing key {discriminator!r}" + (f" (one of {listed})" if tags else "")
+        else:
+            tag = ctx.get("tag")
+            noun = next((p for p in reversed(loc) if isinstance(p, str)), "")
+            noun = noun.removesuffix("s") + " " if noun else ""  # "rules" -> "rule "
+            loc += (discriminator,)
+            message = f"unknown {noun}{discriminator} {tag!r}{did_you_mean(str(tag), tags)}"
+            message += f"; known: {listed}" if tags else ""
+    if isinstance(value, (dict, list, tuple)):
+        shown = False
+    shown_value = f" (got {value!r})" if shown else ""
     more = f" [and {len(errors) - 1} more error(s)]" if len(errors) > 1 else ""
-    return f"{source}: {key_path(loc)}: {message}{shown}{more}"
+    return f"{source}: {key_path(loc)}: {message}{shown_value}{more}"
+
+
+def _walk(model: type[pydantic.BaseModel], loc: tuple) -> tuple[list[type[pydantic.BaseModel]], tuple]:
+    """Follow *loc* through *model*'s annotations (lists, tuples, optionals, unions and
+    dicts of models): the models of the table at *loc* (empty where the annotations do not
+    tell) and *loc* without the union tags and validator names pydantic adds."""
+    models: list[type[pydantic.BaseModel]] = [model]
+    clean: list = []
+    dict_key_next = False
+    for k, part in enumerate(loc):
+        if isinstance(part, str) and part.startswith("function-"):
+            continue  # a validator's name
+        if isinstance(part, int) or dict_key_next:
+            dict_key_next = False
+            clean.append(part)
+            continue
+        found = [annotation for annotation in (_field(m, part) for m in models) if annotation is not None]
+        if not found:
+            members = [m for m in models if _is_tag_of(m, part)]
+            if len(models) > 1 and members:
+                models = members  # a union's tag: go on in the member it names
+                continue
+            clean.extend(p for p in loc[k:] if not (isinstance(p, str) and p.startswith("function-")))
+            return [], tuple(clean)
+        clean.append(part)
+        models, dict_key_next = _models_in(found)
+        if not models:
+            clean.extend(p for p in loc[k + 1:] if not (isinstance(p, str) and p.startswith("function-")))
+            return [], tuple(clean)
+    return models, tuple(clean)
+
+
+def _is_tag_of(member: type[pydantic.BaseModel], part: str) -> bool:
+    """Whether *part* is the tag pydantic puts in a location for union *member*: the value
+    of one of its literal keys (a discriminated union) or its class name."""
+    if part == member.__name__:
+        return True
+    return any(
+        typing.get_origin(field.annotation) is typing.Literal and part in map(str, typing.get_args(field.annotation))
+        for field in member.model_fields.values()
+    )
+
+
+def _clean_loc(model: type[pydantic.BaseModel] | None, loc: tuple) -> tuple:
+    """*loc* without pydantic's validator names and (with a *model*) union tags."""
+    if model is None:
+        return tuple(p for p in loc if not (isinstance(p, str) and p.startswith("function-")))
+    return _walk(model, loc)[1]
+
+
+def _models_at(model: type[pydantic.BaseModel], loc: tuple) -> list[type[pydantic.BaseModel]]:
+    return _walk(model, loc)[0]
 
 
 def _keys_at(model: type[pydantic.BaseModel], loc: tuple) -> set[str]:
     """The keys of the table at *loc* in data validated by *model*, as far as its
-    annotations tell (lists, tuples, optionals, unions and dicts of models followed; a
-    union's tag in *loc* skipped); empty where they do not."""
-    models: list[type[pydantic.BaseModel]] = [model]
-    dict_key_next = False
-    for part in loc:
-        if isinstance(part, int) or dict_key_next:
-            dict_key_next = False
-            continue
-        found = [annotation for annotation in (_field(m, part) for m in models) if annotation is not None]
-        if not found:
-            if len(models) > 1 or str(part).startswith("function-"):
-                continue  # a union's tag
-            return set()
-        models, dict_key_next = _models_in(found)
-        if not models:
-            return set()
-    return {field.alias or name for m in models for name, field in m.model_fields.items()}
+    annotations tell (a union's tag in *loc* skipped); empty where they do not."""
+    return {field.alias or name for m in _models_at(model, loc) for name, field in m.model_fields.items()}
+
+
+def _tags_at(model: type[pydantic.BaseModel], loc: tuple, discriminator: str) -> list[str]:
+    """The values the *discriminator* key takes among the union members at *loc*."""
+    tags: list[str] = []
+    for member in _models_at(model, loc):
+        annotation = _field(member, discriminator)
+        if typing.get_origin(annotation) is typing.Literal:
+            tags += [str(t) for t in typing.get_args(annotation) if str(t) not in tags]
+    return tags
 
 
 def _field(model: type[pydantic.BaseModel], key: str) -> Any:
@@ -82,7 +186,7 @@ def _models_in(annotations: list[Any]) -> tuple[list[type[pydantic.BaseModel]], 
     models, is_dict = [], False
     pending = list(annotations)
     while pending:
-        annotation = pending.pop()
+        annotation = pending.pop(0)
         if isinstance(annotation, type) and issubclass(annotation, pydantic.BaseModel):
             models.append(annotation)
             continue

@@ -64,20 +64,40 @@ def test_good_schedule_synthesises(tmp_path):
         ("until = { trials = 5 }", "until = { trails = 5 }",
          r"stages\[0\]\.until\.trails: unknown key \(did you mean 'trials'\?\) \(got 5\)"),
         ("count = 1", "cuont = 1",  # a misspelt key is also a missing one: the unknown key is reported
-         r"rules\[0\]\.max_running\.cuont: unknown key \(did you mean 'count'\?\) \(got 1\) \[and 1 more"),
+         r"rules\[0\]\.cuont: unknown key \(did you mean 'count'\?\) \(got 1\) \[and 1 more"),
         ('objects = ["test_block"]', 'objects = ["test_block"]\n[learning]\ntemprature_min = 0.1',
          r"learning\.temprature_min: unknown key \(did you mean 'temperature_min'\?\)"),
-        ("count = 1", 'count = "one"', r"s\.toml: rules\[0\]\.max_running\.count: .*integer.* \(got 'one'\)"),
-        ("count = 1", "count = 0", r"rules\[0\]\.max_running\.count: .*greater than or equal to 1"),
-        ('kind = "max_running"', 'kind = "max_runing"', r"rules\[0\]: .*max_running"),
+        ("count = 1", 'count = "one"', r"s\.toml: rules\[0\]\.count: .*integer.* \(got 'one'\)"),
+        ("count = 1", "count = 0", r"rules\[0\]\.count: .*greater than or equal to 1"),
+        ('kind = "max_running"', 'kind = "max_runing"',
+         r"s\.toml: rules\[0\]\.kind: unknown rule kind 'max_runing' \(did you mean 'max_running'\?\); known: "),
+        ('kind = "max_running"\n', "", (r"s\.toml: rules\[0\]: missing key 'kind' \(one of 'exclusive_effectors', "
+                                        r"'max_running', 'min_engaged_for_release', 'forbid_together', 'precedes'\)$")),
+        ('[[rules]]', '[rules]', r"s\.toml: rules: expected an array \(use \[\[rules\]\] tables, not \[rules\]\)$"),
+        ('controllers = ["press(*)"]', 'controllers = "press(*)"',
+         r"s\.toml: stages\[0\]\.controllers: expected an array \(got 'press\(\*\)'\)$"),
+        ("until = { trials = 5 }", "until = 5", r"s\.toml: stages\[0\]\.until: expected a table \(got 5\)$"),
+        ("until = { trials = 5 }", 'until = { event = "reset" }',
+         r"s\.toml: stages\[0\]\.until\.event: 'reset' is reserved \(the event that ends every trial\)"),
+        # Strict scalars: a quoted number or a 0/1 for a boolean is refused; an integer is still a float.
+        ('objects = ["test_block"]', 'objects = ["test_block"]\n[trials]\nevaluation = "100"',
+         r"s\.toml: trials\.evaluation: Input should be a valid integer \(got '100'\)$"),
+        ("count = 1", "count = 1.0", r"rules\[0\]\.count: .*integer \(got 1\.0\)$"),
+        ("count = 1", "count = true", r"rules\[0\]\.count: .*integer \(got True\)$"),
+        ("until = { trials = 5 }", 'until = { trials = "5" }', r"stages\[0\]\.until\.trials: .*integer \(got '5'\)$"),
+        ('name = "toy"', 'name = "toy"\nseed = "3"', r"s\.toml: seed: .*integer \(got '3'\)$"),
+        ('objects = ["test_block"]', 'objects = ["test_block"]\n[learning]\nalpha = "0.1"', r"learning\.alpha: .*number \(got '0\.1'\)$"),
+        ('objects = ["test_block"]', 'objects = ["test_block"]\n[learning]\nsample_average = 1',
+         r"learning\.sample_average: .*boolean \(got 1\)$"),
         ('controllers = ["squeeze(L,R)"]', 'controllers = ["squeeze(L,Q)"]',
          r"stages\[1\]\.controllers\[0\]: no controller .* matches 'squeeze\(L,Q\)' \(did you mean 'squeeze\(L,R\)'\?\)"),
         ('objects = ["test_block"]', 'objects = ["test_blok"]', r"objects\[0\]: unknown object family 'test_blok' \(did you mean 'test_block'\?\)"),
-        ("until = { trials = 5 }\n", "", r"stage 'first' is not the last, so it needs 'until'"),
+        ("until = { trials = 5 }\n", "", r"s\.toml: stages\[0\]: stage 'first' is not the last, so it needs 'until'$"),
         (f'robot = "{ROBOT}"', 'robot = "twofingre"', r"robot: .*unknown robot 'twofingre'"),
         ('plugins = ["toy_plugin", "toy_press_plugin"]', 'plugins = ["toy_plugin", "toy_pres_plugin"]',
          r"cannot import plugin module 'toy_pres_plugin'"),
-        ('[[stages]]\nname = "second"', '[[stages]]\nname = "first"', r"duplicate stage names \['first'\]"),
+        ('[[stages]]\nname = "second"', '[[stages]]\nname = "first"',
+         r"s\.toml: stages\[1\]\.name: duplicate stage name: stages\[0\] has it too \(got 'first'\)$"),
         ('objects = ["test_block"]', 'objects = ["test_block"]\n[learning]\nstep_exponent = 0.7',
          r"s\.toml: learning: step_exponent applies only with sample_average = true"),
         ('objects = ["test_block"]', 'objects = ["test_block"]\n[learning]\nsample_average = true\nstep_exponent = 0.5',
@@ -126,7 +146,7 @@ def test_cli_check_exit_codes(tmp_path):
     result = run_cli("check", str(bad))
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
-    assert re.search(r"bad\.toml: rules\[0\]\.max_running\.count", result.stderr)
+    assert re.search(r"bad\.toml: rules\[0\]\.count: ", result.stderr)  # no union tag in the key path
 
 
 def test_cli_schema_and_supervisor_formats(tmp_path, capsys):

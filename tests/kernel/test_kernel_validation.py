@@ -3,10 +3,10 @@
 from typing import Annotated, Literal, Optional, Union
 
 import pytest
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from controlbasis.errors import ScheduleError
-from controlbasis.validation import validate
+from controlbasis.validation import LocatedValueError, validate
 
 
 class _Strict(BaseModel):
@@ -39,10 +39,44 @@ class Settings(_Strict):
     ({"camra": {}}, r"f: camra: unknown key \(did you mean 'camera'\?\)$"),
     ({"camera": {"noise_sd": 1}}, r"f: camera\.noise_sd: unknown key \(did you mean 'noise_std'\?\) \(got 1\)"),
     ({"cameras": {"left": {"blur_sigm": 1}}}, r"cameras\.left\.blur_sigm: unknown key \(did you mean 'blur_sigma'\?\)"),
-    ({"shapes": [{"kind": "disc", "raduis": 2}]}, r"shapes\[0\]\.disc\.raduis: unknown key \(did you mean 'radius'\?\)"),
+    # The union's tag is no part of the key path; the did-you-mean looks in the tagged member.
+    ({"shapes": [{"kind": "disc", "raduis": 2}]}, r"shapes\[0\]\.raduis: unknown key \(did you mean 'radius'\?\)"),
     ({"count-of-trails": 3}, r"count-of-trails: unknown key \(did you mean 'count-of-trials'\?\)"),
     ({"zzz": 3}, r"f: zzz: unknown key \(got 3\)$"),  # nothing close: no guess
 ])
 def test_a_misspelt_key_gets_the_closest_key_of_its_table(data, pattern):
     with pytest.raises(ScheduleError, match=pattern):
         validate(Settings, data, "f", ScheduleError)
+
+
+@pytest.mark.parametrize("data, pattern", [
+    ({"shapes": [{"side": 2}]}, r"^f: shapes\[0\]: missing key 'kind' \(one of 'square', 'disc'\)$"),
+    ({"shapes": [{"kind": "dsic"}]}, (r"^f: shapes\[0\]\.kind: unknown shape kind 'dsic' \(did you mean 'disc'\?\); "
+                                      r"known: 'square', 'disc'$")),
+    ({"shapes": [{"kind": "disc", "radius": "big"}]}, r"^f: shapes\[0\]\.radius: .*number.* \(got 'big'\)$"),
+    ({"shapes": {"kind": "disc"}}, r"^f: shapes: expected an array \(use \[\[shapes\]\] tables, not \[shapes\]\)$"),
+    ({"camera": 3}, r"^f: camera: expected a table \(got 3\)$"),
+])
+def test_union_tags_and_container_types_read_as_toml(data, pattern):
+    with pytest.raises(ScheduleError, match=pattern):
+        validate(Settings, data, "f", ScheduleError)
+
+
+class Pair(_Strict):
+    left: int = 0
+    right: int = 0
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "Pair":
+        if self.left > self.right:
+            raise LocatedValueError(("right",), f"must not be less than left ({self.left})", self.right)
+        return self
+
+
+class Holder(_Strict):
+    pairs: list[Pair] = []
+
+
+def test_a_validators_error_about_one_key_is_reported_at_that_key():
+    with pytest.raises(ScheduleError, match=r"^f: pairs\[1\]\.right: must not be less than left \(3\) \(got 1\)$"):
+        validate(Holder, {"pairs": [{}, {"left": 3, "right": 1}]}, "f", ScheduleError)
