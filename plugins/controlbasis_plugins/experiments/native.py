@@ -111,7 +111,8 @@ def summarise(context, results, controllers, families, params, betas) -> dict:
     triangles = [r for r in results if r["family"] == "triangular_prism"][: params.portrait_trials]
     phase_portraits(figures / "phase_portraits_triangle.png",
                     {n: [r["controllers"][n]["observations"] for r in triangles] for n in names},
-                    "Phase portraits on triangular prisms")
+                    f"Phase portraits of each controller alone: {len(triangles)} of the "
+                    f"{sum(r['family'] == 'triangular_prism' for r in results)} triangular-prism trials")
     summary["figures"] = sorted(p.name for p in figures.glob("*.png"))
     summary["timing"] = {"probes": int(sum(sum(c["probes"] for c in r["controllers"].values()) for r in results))}
     return summary

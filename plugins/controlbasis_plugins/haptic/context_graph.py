@@ -9,19 +9,22 @@ drawing touches no global state.
 
 from __future__ import annotations
 
+import io
 import math
 
 import os
-import tempfile
+import textwrap
 from xml.etree.ElementTree import ParseError
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from pathlib import Path
 
 import matplotlib
 import networkx as nx
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
+from controlbasis.artifacts import write_bytes
 from controlbasis.errors import ModelError
 
 from .models import DynamicModel
@@ -51,18 +54,10 @@ def pattern_label(pattern: Pattern) -> str:
     return ",".join(model_letter(i) for i in sorted(pattern)) or EMPTY_LABEL
 
 
-def _atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> None:
-    """Call ``write(temporary_path)`` in ``path``'s directory, then move it into place."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+def _write_png(fig: Figure, path: str | os.PathLike) -> None:
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=120)
+    write_bytes(path, buffer.getvalue())
 
 
 MAX_DRAWN_EDGES = 30
@@ -112,7 +107,9 @@ class ContextGraph:
 
     def save_graphml(self, path: str | os.PathLike) -> None:
         """Write the graph as GraphML, atomically."""
-        _atomic_write(path, lambda tmp: nx.write_graphml(self.graph, tmp))
+        buffer = io.BytesIO()
+        nx.write_graphml(self.graph, buffer)
+        write_bytes(path, buffer.getvalue())
 
     @classmethod
     def load_graphml(cls, path: str | os.PathLike) -> ContextGraph:
@@ -162,15 +159,21 @@ class ContextGraph:
             for row, label in enumerate(labels)
         }
 
-    def draw(self, path_png: str | os.PathLike, title: str | None = None) -> None:
-        """Draw the graph to a PNG: nodes labelled by pattern, edge widths by count."""
+    def draw(self, path_png: str | os.PathLike, title: str | None = None) -> Figure:
+        """Draw the graph to a PNG and return the figure: nodes labelled by pattern, edges
+        by count (line width and number), a caption saying what nodes and edges are."""
         position = self.layout()
         xs = [x for x, _ in position.values()] or [0.0]
-        fig = Figure(figsize=(max(4.5, 1.6 * (max(xs) - min(xs) + 1)), 4.5))
-        ax = fig.add_subplot()
+        ys = [y for _, y in position.values()] or [0.0]
+        width = max(6.4, 1.6 * (max(xs) - min(xs) + 1))
+        span = (max(ys) - min(ys) + 1.2) / (max(xs) - min(xs) + 1.2)
+        height = min(5.4, max(3.6, 0.96 * width * span + 1.3))
+        fig = Figure(figsize=(width, height))
+        ax = fig.add_axes((0.02, 0.65 / height, 0.96, 1 - 1.1 / height))
         max_count = max((d["count"] for *_, d in self.graph.edges(data=True)), default=1)
         # A dense graph is unreadable: draw its most frequent transitions only.
         edges = sorted(self.graph.edges(data=True), key=lambda e: -e[2]["count"])[:MAX_DRAWN_EDGES]
+        placed = list(position.values())
         for a, b, data in edges:
             bend = 0.2 if self.graph.has_edge(b, a) else 0.0
             ax.annotate(
@@ -186,25 +189,47 @@ class ContextGraph:
                     connectionstyle=f"arc3,rad={bend}",
                 ),
             )
-            (xa, ya), (xb, yb) = position[a], position[b]
-            # the midpoint of matplotlib's arc3 curve, so the labels of a pair do not overlap
-            mid = (
-                (xa + xb) / 2.0 + 0.5 * bend * (yb - ya),
-                (ya + yb) / 2.0 - 0.5 * bend * (xb - xa),
-            )
-            ax.text(*mid, str(data["count"]), fontsize=7, color="0.2", ha="center", va="bottom")
+            ax.text(*_label_spot(position[a], position[b], bend, placed), str(data["count"]), fontsize=6,
+                    color="0.1", ha="center", va="center", zorder=5,
+                    bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.85})
         for label, (x, y) in position.items():
             ax.text(
-                x, y, label, ha="center", va="center", fontsize=9,
+                x, y, label, ha="center", va="center", fontsize=9, zorder=6,
                 bbox=dict(boxstyle="round,pad=0.4", fc="#dde8f5", ec="#3b6ea5"),
             )
-        xs = [x for x, _ in position.values()] or [0.0]
-        ys = [y for _, y in position.values()] or [0.0]
         ax.set_xlim(min(xs) - 0.6, max(xs) + 0.6)
         ax.set_ylim(min(ys) - 0.6, max(ys) + 0.6)
+        ax.set_aspect("equal")  # arc3 bends in display space: keep it the data's
         ax.set_axis_off()
         ax.set_title(title or f"context transitions of {self.controller}")
-        _atomic_write(path_png, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
+        shown = (f"; the {len(edges)} most frequent of {self.graph.number_of_edges()} are drawn"
+                 if len(edges) < self.graph.number_of_edges() else "")
+        caption = (f"Node: a membership pattern, the set of {self.controller}'s dynamic models compatible with "
+                   f"the observations so far; its letters name {self.controller}'s models by their index "
+                   f"(A = its first model in models.json). Arrow: an observed change of pattern, its width and "
+                   f"number saying how often it happened{shown}.")
+        fig.text(0.5, 0.08 / height, textwrap.fill(caption, int(width * 17)), ha="center", va="bottom", fontsize=7)
+        _write_png(fig, path_png)
+        return fig
+
+
+def _label_spot(start, end, bend: float, placed: list) -> tuple[float, float]:
+    """A point on matplotlib's arc3 curve from *start* to *end* (in data units), as far
+    from the points in *placed* as the middle stretch of the curve allows; it is added to
+    *placed*. Near the middle first, so that the number stays by its own edge."""
+    (xa, ya), (xb, yb) = start, end
+    cx, cy = (xa + xb) / 2.0 + bend * (yb - ya), (ya + yb) / 2.0 - bend * (xb - xa)
+    best, best_clearance = None, -1.0
+    for t in (0.5, 0.4, 0.6, 0.3, 0.7):
+        x = (1 - t) ** 2 * xa + 2 * t * (1 - t) * cx + t**2 * xb
+        y = (1 - t) ** 2 * ya + 2 * t * (1 - t) * cy + t**2 * yb
+        clearance = min((math.hypot(x - px, y - py) for px, py in placed), default=math.inf)
+        if clearance > best_clearance:
+            best, best_clearance = (x, y), clearance
+        if clearance >= 0.3:
+            break
+    placed.append(best)
+    return best
 
 
 def draw_phase_portrait(
@@ -212,42 +237,76 @@ def draw_phase_portrait(
     observations_by_trial: Sequence[np.ndarray] | Mapping[str, np.ndarray],
     path_png: str | os.PathLike,
     title: str | None = None,
-) -> None:
-    """Draw models and trial trajectories in the ``[eps, eps_dot]`` plane to a PNG.
+    *,
+    shown: Callable[[DynamicModel], bool] | None = None,
+) -> Figure:
+    """Draw models and trial trajectories in the ``[eps, eps_dot]`` plane to a PNG and
+    return the figure, one panel per controller of *models*.
 
-    Each model is its predicted segment over its domain with a +-2 sigma band, labelled
-    by its letter, its equilibrium ``[eps0, 0]`` marked when inside the domain; each trial
-    is its observation sequence ``(n, 2)``, the start marked by a square.
+    A model is labelled by its letter: its index among the models of its controller in
+    *models* (in stored order, e.g. ``ModelSet.models``, these are the letters of the
+    context graphs). ``shown(model)`` picks the models drawn (default: all); the others
+    still count for the letters. Each model is its predicted segment
+    ``eps_dot = -K (eps - eps0)`` over its domain (at ``eps >= 0``) with a +-2 sigma band, its
+    equilibrium ``[eps0, 0]`` a dot when inside; each trial, drawn in every panel, is its
+    observation sequence ``(n, 2)``, the start marked by a square.
     """
     trials = (
         observations_by_trial.items()
         if isinstance(observations_by_trial, Mapping)
         else ((f"trial {i}", o) for i, o in enumerate(observations_by_trial))
     )
-    fig = Figure(figsize=(6.4, 4.4))
-    ax = fig.add_subplot()
-    ax.axhline(0.0, color="0.6", lw=0.6)
-    colours = [f"C{i % 10}" for i in range(len(models))]
-    for index, (model, colour) in enumerate(zip(models, colours)):
-        eps = np.linspace(*model.domain, 32)
-        rate = model.predict(eps)
-        band = 2.0 * np.sqrt(model.sigma2)
-        ax.fill_between(eps, rate - band, rate + band, color=colour, alpha=0.15, lw=0)
-        ax.plot(eps, rate, color=colour, lw=2.0)
-        ax.text(eps[16], rate[16], model_letter(index), color=colour, fontsize=9, fontweight="bold")
-        if model.domain[0] <= model.eps0 <= model.domain[1]:
-            ax.plot([model.eps0], [0.0], "o", color=colour, ms=5)
     trials = [(name, np.asarray(o, dtype=float).reshape(-1, 2)) for name, o in trials]
+    panels: dict[str, list[tuple[str, DynamicModel]]] = {}
+    for model in models:
+        of_controller = panels.setdefault(model.controller, [])
+        of_controller.append((model_letter(len(of_controller)), model))
+    panels = panels or {"": []}
+    ncols = min(2, len(panels))
+    nrows = -(-len(panels) // ncols)
+    fig = Figure(figsize=(max(6.4, 5.4 * ncols), 3.6 * nrows + 0.9))
+    axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
     trial_colours = matplotlib.colormaps["viridis"](np.linspace(0.0, 0.85, max(len(trials), 1)))
-    for (name, obs), colour in zip(trials, trial_colours):
-        if len(obs) == 0:
-            continue
-        ax.plot(obs[:, 0], obs[:, 1], ".--", lw=0.8, ms=3, color=colour, label=name)
-        ax.plot(obs[:1, 0], obs[:1, 1], "s", ms=4, color=colour)
-    if 0 < len(trials) <= 8:
-        ax.legend(fontsize=7, loc="best")
-    ax.set_xlabel("eps (squared wrench residual)")
-    ax.set_ylabel("eps_dot (change per probe)")
-    ax.set_title(title or "phase portrait")
-    fig.tight_layout()
-    _atomic_write(path_png, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
+    for ax, (controller, lettered) in zip(axes, panels.items()):
+        drawn = [(letter, m) for letter, m in lettered if shown is None or shown(m)]
+        ax.axhline(0.0, color="0.6", lw=0.6)
+        for index, (letter, model) in enumerate(drawn):
+            colour = f"C{index % 10}"
+            eps = np.linspace(max(model.domain[0], 0.0), model.domain[1], 32)  # eps >= 0; domains are widened
+            rate = model.predict(eps)
+            band = 2.0 * np.sqrt(model.sigma2)
+            ax.fill_between(eps, rate - band, rate + band, color=colour, alpha=0.12, lw=0)
+            ax.plot(eps, rate, color=colour, lw=2.0)
+            ax.text(eps[-1], rate[-1], f" {letter}", color=colour, fontsize=9, fontweight="bold",
+                    ha="left", va="center")
+            if eps[0] <= model.eps0 <= eps[-1]:
+                ax.plot([model.eps0], [0.0], "o", color=colour, ms=5, mec="black", mew=0.6)
+        for (name, obs), colour in zip(trials, trial_colours):
+            if len(obs):
+                ax.plot(obs[:, 0], obs[:, 1], ".--", lw=0.8, ms=3, color=colour)
+                ax.plot(obs[:1, 0], obs[:1, 1], "s", ms=4, color=colour)
+        if not drawn and not any(len(obs) for _, obs in trials):
+            ax.text(0.5, 0.5, "no models", transform=ax.transAxes, ha="center", va="center", color="0.4")
+        subset = f"{len(drawn)} of its {len(lettered)} models" if len(drawn) < len(lettered) else (
+            f"{len(lettered)} models")
+        ax.set_title(f"{controller}: {subset}" if controller else "", fontsize=9)
+        ax.set_xlabel("eps (squared wrench residual)", fontsize=8)
+        ax.set_ylabel("eps_dot (change per probe)", fontsize=8)
+    for ax in axes[len(panels):]:
+        ax.set_axis_off()
+    handles = [
+        Line2D([], [], color="0.3", lw=2.0, label="model A, B, ... (letters of the context graphs):\n"
+                                                  "eps_dot = -K (eps - eps0) over its domain"),
+        Patch(color="0.3", alpha=0.25, lw=0, label="+-2 sigma of the model"),
+        Line2D([], [], color="0.3", marker="o", mec="black", mew=0.6, lw=0, label="equilibrium [eps0, 0]"),
+    ]
+    if trials:
+        handles += [Line2D([], [], color=c, marker=".", ls="--", lw=0.8, label=name)
+                    for (name, obs), c in list(zip(trials, trial_colours))[:8] if len(obs)]
+        handles.append(Line2D([], [], color="0.3", marker="s", ms=4, lw=0, label="a trial's first observation"))
+    columns = 3 if len(handles) == 3 else 2
+    fig.legend(handles=handles, loc="lower center", ncol=columns, fontsize=7, frameon=False)
+    fig.suptitle(title or "phase portrait", fontsize=10)
+    fig.tight_layout(rect=(0, (0.1 + 0.18 * -(-len(handles) // columns)) / fig.get_figheight(), 1, 1))
+    _write_png(fig, path_png)
+    return fig
