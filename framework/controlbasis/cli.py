@@ -2,12 +2,15 @@
 
 Every user error is a :class:`~controlbasis.errors.ControlBasisError`: the CLI prints its
 one-line message to stderr and exits with code 2. A traceback reaching a user is a bug.
+``-p MODULE`` before the command loads a plugin module in every kernel of the command, its
+worker processes' too (through ``CONTROLBASIS_PLUGINS``).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -119,7 +122,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     benchmarks = Kernel().benchmarks
     if args.name not in benchmarks:
         raise ControlBasisError(unknown_name("benchmark", args.name, benchmarks))
-    result = benchmarks[args.name].run()
+    spec = benchmarks[args.name]
+    result = spec.run(**spec.options)
     print(json.dumps(result, indent=2 if not args.json else None))
     return 0
 
@@ -148,6 +152,8 @@ def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
         prog="controlbasis",
         description="Control bases, DEDS supervisors and developmental grasp learning (see README.md).",
     )
+    parser.add_argument("-p", "--plugin", action="append", default=[], metavar="MODULE",
+                        help="also load this importable plugin module (repeatable; before COMMAND)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("plugins", help="list loaded plugins and what each contributes")
@@ -164,8 +170,9 @@ def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("supervisor", help="print the synthesised supervisor of a schedule")
-    p.add_argument("schedule")
-    p.add_argument("--format", choices=("dot", "gen", "json"), default="dot")
+    p.add_argument("schedule", help="schedule file (or a name under schedules/)")
+    p.add_argument("--format", choices=("dot", "gen", "json"), default="dot",
+                   help="Graphviz dot, libFAUDES .gen, or JSON (default: dot)")
     p.add_argument("--stages", action="store_true", help="print only the stage automaton")
     p.set_defaults(func=cmd_supervisor)
 
@@ -173,12 +180,12 @@ def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_schema)
 
     p = sub.add_parser("bench", help="run a named benchmark and print JSON")
-    p.add_argument("name")
+    p.add_argument("name", help="the benchmark (`controlbasis plugins` lists them under benchmarks)")
     p.add_argument("--json", action="store_true", help="compact JSON on one line")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("run", help="run an experiment schedule")
-    p.add_argument("schedule")
+    p.add_argument("schedule", help="schedule file (or a name under schedules/)")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--seed", type=seed_argument, default=None, help="override the schedule's seed")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoints in --out")
@@ -204,9 +211,34 @@ def _how_to_continue(args: argparse.Namespace | None) -> str:
     return f"; {again} continues from the trials that finished"
 
 
+def _leading_plugins(argv: Sequence[str]) -> list[str]:
+    """The modules of the ``-p MODULE`` options before the command."""
+    names, i = [], 0
+    while i < len(argv):
+        token = argv[i]
+        if token in ("-p", "--plugin") and i + 1 < len(argv):
+            names.append(argv[i + 1])
+            i += 2
+        elif token.startswith("--plugin="):
+            names.append(token.partition("=")[2])
+            i += 1
+        elif token.startswith("-p") and not token.startswith("--") and len(token) > 2:
+            names.append(token[2:])
+            i += 1
+        else:
+            return names
+    return names
+
+
 def main(argv: Sequence[str] | None = None, plugins: Sequence = ()) -> int:
+    from .plugins import PLUGINS_ENV, env_plugins
+
     args = None
+    argv = list(sys.argv[1:] if argv is None else argv)
+    before = os.environ.get(PLUGINS_ENV)
     try:
+        if names := _leading_plugins(argv):
+            os.environ[PLUGINS_ENV] = ",".join(env_plugins() + names)
         parser = build_parser(plugins)
         args = parser.parse_args(argv)
         return args.func(args)
@@ -217,10 +249,13 @@ def main(argv: Sequence[str] | None = None, plugins: Sequence = ()) -> int:
         print(f"controlbasis: interrupted{_how_to_continue(args)}", file=sys.stderr)
         return 130
     except BrokenPipeError:  # e.g. `controlbasis supervisor S --format gen | head`
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    finally:
+        if before is None:
+            os.environ.pop(PLUGINS_ENV, None)
+        else:
+            os.environ[PLUGINS_ENV] = before
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -47,7 +47,10 @@ def seed_summaries(folder: str | Path) -> dict[int, dict[str, Any]]:
     for path in folder.iterdir():
         match = _SEED_DIR.fullmatch(path.name)
         if match and (path / "summary.json").is_file():
-            out[int(match[1])] = read_json(path / "summary.json")
+            summary = read_json(path / "summary.json")
+            if not isinstance(summary, dict):
+                raise ControlBasisError(f"{path / 'summary.json'}: not a summary (a JSON object)")
+            out[int(match[1])] = summary
     if not out:
         raise ControlBasisError(f"{folder}: no finished seed (no seed_<n>/summary.json); is it a sweep's --out?")
     return dict(sorted(out.items()))
@@ -211,6 +214,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     else:
         print(format_table(result))
     if args.save:
+        if Path(args.save).suffix != ".json":
+            raise ControlBasisError(f"--save {args.save}: name a .json file (the figure goes beside it, as .png)")
         write_json(Path(args.save), result)
         plot_comparison(Path(args.save).with_suffix(".png"), result)
     return 0

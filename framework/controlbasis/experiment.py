@@ -67,7 +67,10 @@ class ExperimentSpec:
     ``learners`` names the learners its stages may unlock (``None``: any name). ``world``
     is the model of the schedule's ``[world]`` table, which ``controlbasis check`` and the
     runner validate as they do ``[parameters]`` (``None``: the experiment reads the table
-    itself, unchecked).
+    itself, unchecked). ``check(kernel, schedule, parameters)``, given the validated
+    parameters, raises :class:`~controlbasis.errors.ScheduleError` for what the models
+    cannot see (a controller name the robot's basis lacks, a robot the experiment cannot
+    simulate); ``controlbasis check`` and the runner call it before anything runs.
     """
 
     name: str
@@ -76,11 +79,13 @@ class ExperimentSpec:
     learners: tuple[str, ...] | None = ()
     description: str = ""
     world: type[BaseModel] | None = None
+    check: Callable[[Kernel, Schedule, BaseModel], None] | None = None
 
 
 @dataclass(frozen=True)
 class BenchmarkSpec:
-    """A named benchmark: ``run(**options) -> JSON-ready dict``."""
+    """A named benchmark: ``run(**options) -> JSON-ready dict``, which ``controlbasis bench
+    NAME`` calls with the spec's ``options``."""
 
     name: str
     run: Callable[..., dict[str, Any]]

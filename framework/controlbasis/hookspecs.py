@@ -2,14 +2,17 @@
 
 Every hook is named ``cb_*``. A plugin is any module or object with functions marked
 ``@controlbasis.hookimpl`` whose names match these specs; a misspelt name is an error
-(:meth:`pluggy.PluginManager.check_pending`). Hooks that *collect* return a list and every
-plugin's list is concatenated; hooks marked ``firstresult`` stop at the first plugin that
-returns something other than ``None``.
+(:meth:`pluggy.PluginManager.check_pending`). Hooks that *collect* take no arguments and
+return a list; every plugin's list is concatenated, and a name two plugins contribute (two
+resource types, potentials, experiments... of one name) is a
+:class:`~controlbasis.errors.PluginError`. Hooks marked ``firstresult`` stop at
+the first plugin that returns something other than ``None``.
 
 Plugins register in this order: the built-ins (:data:`controlbasis.plugins.BUILTIN_PLUGINS`),
 then distributions' ``controlbasis`` entry points (unless the environment variable
-``CONTROLBASIS_DISABLE_PLUGIN_AUTOLOAD`` is set), then the modules a schedule names in
-``plugins = [...]``. A hook implementation that raises is reported as a
+``CONTROLBASIS_DISABLE_PLUGIN_AUTOLOAD`` is set) and the modules the environment variable
+``CONTROLBASIS_PLUGINS`` lists (the command line's ``-p MODULE``), then the modules a
+schedule names in ``plugins = [...]``. A hook implementation that raises is reported as a
 :class:`~controlbasis.errors.PluginError` naming the plugin, the hook and the cause.
 """
 

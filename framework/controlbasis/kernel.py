@@ -2,7 +2,8 @@
 
 Other robot code embeds controlbasis through this module alone::
 
-    kernel = Kernel.for_schedule(load_schedule("schedules/native.toml"))
+    schedule = load_schedule("schedules/haptic_grasp.toml")
+    kernel = Kernel.for_schedule(schedule)
     run = kernel.session(schedule)           # synthesises the supervisor
     run.enabled_controllers()                # what the DEDS supervisor allows now
     run.activate("grasp(T,1)")               # stop the running one, start this one
@@ -103,7 +104,7 @@ class Kernel:
             for i, resource in enumerate(group):
                 if resource.type not in known:
                     raise RobotError(
-                        unknown_name(f"{kind} type", resource.type, known, where=f"{robot.name}: {kind}s[{i}].type")
+                        unknown_name(f"{kind} type", resource.type, known, where=f"{robot.source}: {kind}s[{i}].type")
                     )
         return robot
 
@@ -146,12 +147,13 @@ class Kernel:
         except RobotError as exc:
             raise ScheduleError(f"{source_of(schedule)}: robot: {exc}") from None
         basis = self.basis(robot)
-        learners = None
-        if schedule.experiment is not None:
+        spec = self._experiment(schedule)
+        if spec is not None:
             self.experiment_world(schedule)
-            self.experiment_parameters(schedule)
-            learners = self.experiments[schedule.experiment].learners
-        check_against(schedule, basis, families=self.object_families, learners=learners)
+            parameters = self.experiment_parameters(schedule)
+        check_against(schedule, basis, families=self.object_families, learners=None if spec is None else spec.learners)
+        if spec is not None and spec.check is not None:
+            spec.check(self, schedule, parameters)
         return synthesise(schedule, basis)
 
     def session(self, schedule: Schedule, synthesis: Synthesis | None = None) -> "Session":
@@ -212,6 +214,9 @@ class Session:
         controller = self.basis[name]
         events = self._switch_events(name)
         if not self._accepts(events):
+            if name == self.running:
+                raise SupervisorError(f"controller {name!r} is already running; it starts again once it "
+                                      "converged, or after stop()")
             raise SupervisorError(
                 f"controller {name!r} is not enabled in stage {self.stage!r}; "
                 f"enabled: {', '.join(self.enabled_controllers()) or 'none'}"

@@ -3,7 +3,8 @@
 A fresh :class:`pluggy.PluginManager` per kernel; nothing loads at import time. Built-in
 plugins register first by dotted name, then the ``controlbasis`` entry points of installed
 distributions (skipped when ``CONTROLBASIS_DISABLE_PLUGIN_AUTOLOAD`` is set), then the
-modules a schedule names. Every hook implementation is wrapped so that an exception it
+modules ``CONTROLBASIS_PLUGINS`` names (comma-separated; the command line's ``-p MODULE``
+adds to it, so worker processes load them too), then the modules a schedule names. Every hook implementation is wrapped so that an exception it
 raises surfaces as a :class:`PluginError` naming the plugin, the hook and the cause.
 """
 
@@ -25,6 +26,7 @@ from .errors import ControlBasisError, PluginError, did_you_mean
 
 ENTRY_POINT_GROUP = "controlbasis"
 DISABLE_AUTOLOAD_ENV = "CONTROLBASIS_DISABLE_PLUGIN_AUTOLOAD"
+PLUGINS_ENV = "CONTROLBASIS_PLUGINS"
 
 BUILTIN_PLUGINS: tuple[str, ...] = (
     "controlbasis_plugins.dart.plugin",
@@ -92,7 +94,10 @@ class PluginManager(pluggy.PluginManager):
         try:
             module = importlib.import_module(dotted)
         except ImportError as exc:
-            raise PluginError(f"cannot import plugin module {dotted!r}: {exc}") from None
+            hint = ""
+            if isinstance(exc, ModuleNotFoundError) and exc.name == dotted.partition(".")[0]:
+                hint = " (install its distribution, or put the folder that holds it on PYTHONPATH)"
+            raise PluginError(f"cannot import plugin module {dotted!r}: {exc}{hint}") from None
         except Exception as exc:
             raise PluginError(f"plugin module {dotted!r} raised on import: {type(exc).__name__}: {exc}") from None
         self.register(module, dotted)
@@ -115,18 +120,27 @@ class PluginManager(pluggy.PluginManager):
         return loaded
 
 
+def env_plugins() -> list[str]:
+    """The module names ``CONTROLBASIS_PLUGINS`` lists (comma-separated)."""
+    return [name.strip() for name in os.environ.get(PLUGINS_ENV, "").split(",") if name.strip()]
+
+
 def create_plugin_manager(
     builtins: Iterable[str] | None = None,
     extra: Iterable[str | ModuleType | object] = (),
     *,
     entry_points: bool = True,
 ) -> PluginManager:
-    """A new manager with *builtins* (default :data:`BUILTIN_PLUGINS`), entry points and *extra*."""
+    """A new manager with *builtins* (default :data:`BUILTIN_PLUGINS`), then, with
+    *entry_points*, the third-party plugins (entry points and ``CONTROLBASIS_PLUGINS``),
+    then *extra*."""
     manager = PluginManager()
     for dotted in BUILTIN_PLUGINS if builtins is None else builtins:
         manager.import_plugin(dotted)
     if entry_points:
         manager.load_entry_points()
+        for dotted in env_plugins():
+            manager.import_plugin(dotted)
     for plugin in extra:
         if isinstance(plugin, str):
             manager.import_plugin(plugin)
@@ -141,8 +155,9 @@ def describe(manager: PluginManager, plugin: Any) -> str:
     text = manager.hook.cb_describe_plugin(plugin=plugin)
     if text:
         return text
-    doc = inspect.getdoc(plugin) or ""
-    return doc.strip().splitlines()[0] if doc.strip() else ""
+    paragraph = " ".join((inspect.getdoc(plugin) or "").strip().split("\n\n")[0].split())
+    sentence, stop, _ = paragraph.partition(". ")
+    return sentence + (stop.strip() if stop else "")
 
 
 def contributions(manager: PluginManager, plugin: Any) -> dict[str, list[str]]:

@@ -30,11 +30,26 @@ def holds_run(out: Path, schedule: Schedule, seed: int) -> bool:
     return path.exists() and read_json(path) == _record(schedule, seed)
 
 
+def _empty(folder: Path) -> None:
+    for entry in folder.iterdir():
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.rmtree(entry)
+        else:
+            entry.unlink()
+
+
 def claim_run(out: Path, schedule: Schedule, seed: int, *, resume: bool) -> None:
     """Record in *out* the schedule and seed run there. A resumed run must match the record:
-    checkpoints of another schedule or seed would be continued into a result of neither."""
+    checkpoints of another schedule or seed would be continued into a result of neither.
+
+    A new run (no *resume*) into a folder that holds an earlier run empties it first, so that
+    nothing of that run (its models, checkpoints, figures) is resumed or reported as this
+    run's. A folder without a record is left as it is.
+    """
     path = out / MANIFEST
     content = _record(schedule, seed)
+    if not resume and path.exists():
+        _empty(out)
     if resume and path.exists():
         held = read_json(path)
         if held == content:
@@ -84,8 +99,8 @@ def run_schedule(
     kernel.check(schedule)
     parameters, world = kernel.experiment_parameters(schedule), kernel.experiment_world(schedule)
     out = output_dir(out)
-    output_dir(out / "figures")
     claim_run(out, schedule, schedule.seed if seed is None else seed, resume=resume)
+    output_dir(out / "figures")
     context = RunContext(
         kernel=kernel,
         schedule=schedule,

@@ -134,6 +134,8 @@ def _finished_summary(schedule: Schedule, seed: int, out: Path) -> dict[str, Any
     if not path.exists():
         return None
     summary = read_json(path)
+    if not isinstance(summary, dict):
+        raise ControlBasisError(f"{path}: not a summary (a JSON object); remove it to run the seed again")
     if summary.get("schedule") != schedule.name or summary.get("seed") != seed:
         raise ControlBasisError(
             f"{path}: holds schedule {summary.get('schedule')!r} seed {summary.get('seed')!r}, not "

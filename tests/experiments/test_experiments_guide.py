@@ -79,5 +79,8 @@ def test_the_guide_schedule_checks_and_bad_parameters_are_one_clear_error(guide)
     result = _cli(guide, "check", "typo.toml")
     assert result.returncode == 2 and "sector" in result.stderr and "Traceback" not in result.stderr
     (guide / "unknown.toml").write_text(text.replace('controller = "grasp(T,1)"', 'controller = "grasp(T,9)"'))
-    result = _cli(guide, "run", "unknown.toml", "--out", "runs/c", "--quiet")
-    assert result.returncode == 2 and "grasp(T,9)" in result.stderr and "Traceback" not in result.stderr
+    for command in (("check",), ("run", "--out", "runs/c", "--quiet")):  # check sees it as run does
+        result = _cli(guide, command[0], "unknown.toml", *command[1:])
+        assert result.returncode == 2 and "Traceback" not in result.stderr
+        assert "unknown.toml: parameters.controller: unknown controller 'grasp(T,9)'" in result.stderr
+    assert not (guide / "runs" / "c" / "run_schedule.json").exists()  # refused before anything ran

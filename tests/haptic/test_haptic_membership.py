@@ -168,3 +168,11 @@ def test_update_is_fast_enough_for_every_probe():
         estimator.update(o)
     per_update = (time.perf_counter() - start) / len(observations)
     assert per_update < 2e-4, f"{per_update * 1e6:.0f} us per update"
+
+
+@pytest.mark.parametrize("o", [(float("nan"), 0.0), (0.5, float("nan")), (float("inf"), 0.0)])
+def test_a_non_finite_observation_is_an_error_not_ignored(o):
+    with pytest.raises(ModelError, match="must be finite"):
+        membership(A, o)
+    with pytest.raises(ModelError, match="must be finite"):
+        MembershipEstimator([A, B], 0.5).update(o)

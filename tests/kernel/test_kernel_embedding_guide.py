@@ -50,7 +50,7 @@ def test_the_program_runs_as_written_and_prints_what_the_page_shows(guide):
     shown = ast.literal_eval(re.search(r"```\n(\{.*?\})\n```", GUIDE.read_text(), flags=re.S)[1])
     assert summary["stage"] == shown["stage"] == "three_fingers"
     for key in ("first_50", "last_50"):
-        assert round(summary[key], 3) == shown[key]
+        assert summary[key] == shown[key]
     assert summary["start_values"] == shown["start_values"]
     assert set(summary["start_values"]) == {"grasp(T,1)", "grasp(T,2)", "grasp(1,2)", "grasp(T,1,2)"}
     assert summary["last_50"] > 0.8
@@ -89,6 +89,7 @@ def test_a_killed_run_continues_from_its_checkpoint(guide, monkeypatch):
     assert len(json.loads((guide / "killed" / "qtable.json").read_text())["scores"]) == 100
     monkeypatch.setattr(module, "trial", trial)
     assert module.main(schedule, str(guide / "killed")) == expected
+    assert module.main(schedule, str(guide / "killed")) == expected  # a finished run reports the same again
     assert (guide / "killed" / "qtable.json").read_bytes() == (guide / "whole" / "qtable.json").read_bytes()
 
 

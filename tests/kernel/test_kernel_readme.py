@@ -1,7 +1,11 @@
 """The README's examples work as printed (plugin, entry point, schedule); its links resolve."""
 
 import importlib
+import json
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 from controlbasis import check_plugin
@@ -26,8 +30,38 @@ def test_the_readme_plugin_is_about_thirty_lines_and_checks_clean(tmp_path, monk
     assert "seal" in kernel.benchmarks and "vacuum" in kernel.resource_types
 
 
+def test_the_readme_plugin_section_runs_as_written(tmp_path):
+    """The plugin, its robot and its schedule, saved as the README says, through the CLI."""
+    plugin = next(b for b in blocks("python") if "@hookimpl" in b)
+    (tmp_path / "suction_plugin.py").write_text(plugin)
+    (tmp_path / "cuphand").mkdir()
+    (tmp_path / "cuphand" / "robot.toml").write_text(next(b for b in blocks("toml") if "cuphand/robot.toml" in b))
+    (tmp_path / "suction.toml").write_text(next(b for b in blocks("toml") if "# suction.toml" in b))
+    env = dict(os.environ, PYTHONPATH=str(tmp_path))
+    env.pop("CONTROLBASIS_PLUGINS", None)
+
+    def cli(*args):
+        code = "import sys; from controlbasis.cli import main; sys.exit(main(sys.argv[1:]))"
+        result = subprocess.run([sys.executable, "-c", code, *args], cwd=tmp_path, env=env,
+                                capture_output=True, text=True)
+        assert result.returncode == 0, result.stderr
+        return result.stdout
+
+    basis = cli("-p", "suction_plugin", "basis", "./cuphand")
+    assert "seal(C1)" in basis and "seal(C2)" in basis and "converged:seal(C2) (u)" in basis
+    assert json.loads(cli("-p", "suction_plugin", "bench", "seal")) == {"seals_per_s": 1200.0}
+    assert "robot 'cuphand', 2 controllers" in cli("check", "suction.toml")
+    assert "suction_plugin: Suction: a vacuum cup at the palm" in cli("-p", "suction_plugin", "plugins")
+
+
+def test_the_readme_embedding_snippet_runs(monkeypatch):
+    snippet = next(b for b in blocks("python") if "kernel.session(schedule)" in b)
+    monkeypatch.chdir(Path(__file__).parents[2])
+    exec(compile(snippet, "README.md", "exec"), {})  # the README's own code, not a file read at run time
+
+
 def test_the_readme_schedule_checks(tmp_path):
-    text = next(b for b in blocks("toml") if "[[stages]]" in b)
+    text = next(b for b in blocks("toml") if "[[stages]]" in b and "experiment = " in b)
     path = tmp_path / "readme.toml"
     path.write_text(text)
     schedule = load_schedule(path)

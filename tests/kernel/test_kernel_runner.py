@@ -96,3 +96,45 @@ def test_an_experiments_world_model_checks_the_world_table(tmp_path):
     assert ran == [1]
     # Without a world model the table is the experiment's own business.
     assert go(misspelt, tmp_path / "free", 0)["steps"] == 1
+
+
+def phased_plugin(kill_in: dict):
+    """An experiment of two resumable phases (``context.map``); ``kill_in["phase"]`` makes
+    that phase's second task raise, as a kill would end the run there."""
+    plugin = types.ModuleType("phased")
+
+    def task(item):
+        seed, phase, i = item
+        if kill_in.get("phase") == phase and i == 1:
+            raise KeyboardInterrupt
+        return {"value": seed * 100 + i}
+
+    def run(context):
+        first = context.map(task, [(context.seed, "p1", i) for i in range(3)], "p1")
+        second = context.map(task, [(context.seed, "p2", i) for i in range(3)], "p2")
+        return {"values": [r["value"] for r in first + second]}
+
+    plugin.cb_experiments = hookimpl(lambda: [ExperimentSpec("count", run=run)])
+    return plugin
+
+
+def test_a_new_run_leaves_nothing_of_the_run_before_to_resume(tmp_path):
+    """Seed 1 killed in phase 2, seed 2 killed in phase 1, seed 2 resumed: phase 2 must not
+    take seed 1's saved results (both runs had the same tasks and count)."""
+    schedule, out = load_schedule(write(tmp_path, SCHEDULE)), tmp_path / "run"
+    kill_in: dict = {}
+
+    def attempt(seed, resume=False):
+        kernel = Kernel.for_schedule(schedule, plugins=[phased_plugin(kill_in)], builtins=(), entry_points=False)
+        return json.loads(run_schedule(kernel, schedule, out, seed=seed, resume=resume, progress=False).read_text())
+
+    kill_in["phase"] = "p2"
+    with pytest.raises(KeyboardInterrupt):
+        attempt(1)
+    (out / "notes_of_run_1.json").write_text("{}")  # what a run writes beside its checkpoints
+    kill_in["phase"] = "p1"
+    with pytest.raises(KeyboardInterrupt):
+        attempt(2)
+    assert not (out / "notes_of_run_1.json").exists()
+    kill_in.clear()
+    assert attempt(2, resume=True)["values"] == [200, 201, 202, 200, 201, 202]

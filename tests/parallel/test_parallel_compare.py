@@ -112,3 +112,12 @@ def test_command_line_compares_two_real_sweeps(reduced_native, tmp_path, capsys)
     assert saved.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["compare", str(tmp_path / "small"), str(tmp_path / "nowhere")]) == 2
     assert "no such sweep folder" in capsys.readouterr().err
+
+
+def test_a_summary_that_is_not_an_object_and_a_save_path_that_is_not_json(tmp_path, capsys):
+    a, b = _sweep_folder(tmp_path, "a", A), _sweep_folder(tmp_path, "b", B)
+    assert main(["compare", str(a), str(b), "--save", str(tmp_path / "out.png")]) == 2
+    assert "name a .json file" in capsys.readouterr().err and not (tmp_path / "out.png").exists()
+    (a / "seed_0" / "summary.json").write_text("[1, 2]")
+    with pytest.raises(ControlBasisError, match=r"seed_0/summary.json: not a summary"):
+        compare.compare_sweeps(a, b)

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..grasp.controller import ControllerParams
+from ..grasp.mu0 import grasp_score
 from .trials import WorldConfig
 
 
@@ -30,6 +30,32 @@ class ControlModel(_Strict):
 
     def params(self) -> ControllerParams:
         return ControllerParams(**self.model_dump())
+
+
+def check_simulated_hand(kernel, schedule, parameters) -> None:
+    """``ExperimentSpec.check`` of the grasp experiments: DART must be able to simulate the
+    schedule's robot, which needs a URDF and a world class (``[parameters] world``)."""
+    import importlib.util
+
+    from controlbasis.errors import ScheduleError
+    from controlbasis.schedule import source_of
+
+    from .trials import DEFAULT_WORLD
+
+    robot = kernel.robot(schedule.robot)
+    where = f"{source_of(schedule)}: robot: {robot.directory / 'robot.toml'}"
+    if robot.urdf_path is None:
+        raise ScheduleError(f"{where} names no urdf, and experiment {schedule.experiment!r} simulates the "
+                            "hand in DART from one (see robots/salisbury)")
+    spec = str(robot.parameters.get("world", DEFAULT_WORLD))
+    module, _, cls = spec.partition(":")
+    try:
+        found = bool(module) and cls.isidentifier() and importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):
+        found = False
+    if not found:
+        raise ScheduleError(f"{where}: parameters.world: no world class {spec!r} (expected 'module:Class' "
+                            "of an importable module)")
 
 
 class WorldModel(_Strict):
@@ -57,5 +83,5 @@ def stats(scores: Sequence[float], probes: Sequence[int]) -> dict:
     }
 
 
-def score_of(mu0_value: float) -> float:
-    return float(min(1.0, max(0.0, 1.0 - mu0_value))) if math.isfinite(mu0_value) else 0.0
+#: A grasp's score, the paper's terminal reward ``clip(1 - mu0, 0, 1)`` (0 for ``inf``).
+score_of = grasp_score

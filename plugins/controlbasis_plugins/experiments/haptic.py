@@ -16,20 +16,23 @@ on worker processes end with the same ``summary.json`` as an uninterrupted seria
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from controlbasis.artifacts import read_json, write_json
+from controlbasis.errors import ScheduleError, unknown_name
 from controlbasis.experiment import RunContext
 from controlbasis.kernel import Kernel
 from controlbasis.learning.qlearning import BoltzmannSchedule, QLearner
+from controlbasis.schedule import source_of
 
 from ..haptic.context_graph import ContextGraph, draw_phase_portrait
 from ..haptic.models import ModelSet, build_models
-from .common import ControlModel, _Strict, score_of, stats
+from .common import ControlModel, _Strict, check_simulated_hand, score_of, stats
 from .figures import learning_curves, policy_comparison, score_histograms
 from .policy import HapticPolicyRunner, stop_states_of
 from .progress import progress_bar
@@ -68,15 +71,40 @@ class HapticParameters(_Strict):
         description="the model-building epochs are also the learner's first experience",
     )
 
+    @model_validator(mode="after")
+    def _floor_below_threshold(self):
+        if self.membership_floor >= self.membership_threshold:
+            raise ValueError(f"membership_floor {self.membership_floor} must be below membership_threshold "
+                             f"{self.membership_threshold}")
+        return self
+
+
+def check_haptic(kernel, schedule, parameters: HapticParameters) -> None:
+    """``ExperimentSpec.check``: a simulated hand, and a fixed order of its controllers."""
+    check_simulated_hand(kernel, schedule, parameters)
+    names = [c.name for c in kernel.basis(schedule.robot)]
+    where = f"{source_of(schedule)}: parameters.fixed_order"
+    if not parameters.fixed_order:
+        raise ScheduleError(f"{where}: empty; name the controllers the baseline tries, in order")
+    for i, name in enumerate(parameters.fixed_order):
+        if name not in names:
+            raise ScheduleError(unknown_name("controller", name, names, where=f"{where}[{i}]"))
+
 
 # --- per-process state (worlds, sessions) ------------------------------------------------
 
 _RUNNERS: dict[tuple, HapticPolicyRunner] = {}
+_MAX_RUNNERS = 4
 
 
 def _runner(schedule, world_config: WorldConfig, models: ModelSet, params: HapticParameters) -> HapticPolicyRunner:
-    key = (schedule.name, id(models) if models is not None else None, world_config)
+    """The process's runner of *schedule* on *models* (the models stay referenced by it, so
+    their ``id`` is not reused while it is cached)."""
+    key = (schedule.name, schedule.trials.timeout_probes, id(models) if models is not None else None,
+           world_config, params)
     if key not in _RUNNERS:
+        if len(_RUNNERS) >= _MAX_RUNNERS:  # each holds a world; runs in one process come one after another
+            del _RUNNERS[next(iter(_RUNNERS))]
         kernel = Kernel.for_schedule(schedule)
         session = kernel.session(schedule)
         # The policy runs in the stage that unlocks the 'policy' learner (models are built).
@@ -187,7 +215,7 @@ def train_phase(context: RunContext, runner: HapticPolicyRunner, families, on_tr
             state["curve"].append(episode.score)
             state["families"].append(trial_setups[i].family)
             state["probes"] += episode.probes
-            for controller, sequence in episode.patterns.items():
+            for controller, sequence in episode.patterns:
                 state["transitions"].setdefault(controller, []).append(sequence)
             state["trial"] = i + 1
             bar.update()
@@ -258,13 +286,18 @@ def evaluation_trial(task: tuple) -> dict:
     return out
 
 
-_MODELS: dict[str, ModelSet] = {}
+_MODELS: dict[str, tuple[tuple, ModelSet]] = {}
 
 
 def _models_cached(path: str) -> ModelSet:
-    if path not in _MODELS:
-        _MODELS[path] = ModelSet.load(path)
-    return _MODELS[path]
+    """The models saved at *path*, loaded once per process and version of the file: a later
+    run that writes new models there gets its own, not those of the run before."""
+    stat = os.stat(path)
+    version = (stat.st_ino, stat.st_mtime_ns, stat.st_size)
+    cached = _MODELS.get(path)
+    if cached is None or cached[0] != version:
+        _MODELS[path] = cached = (version, ModelSet.load(path))
+    return cached[1]
 
 
 def evaluate_phase(context: RunContext, world_config, learner: QLearner, families,
@@ -365,23 +398,7 @@ def summarise(context, basis, families, models: ModelSet, training: dict, result
     window = params.window
     moving = [float(np.mean(curve[max(0, i + 1 - window): i + 1])) for i in range(len(curve))]
     figures = context.out / "figures"
-    trials = list(range(len(curve)))
-    curves = {"all": (trials, curve)}
-    for f in families:
-        idx = [i for i, fam in enumerate(training["families"]) if fam == f]
-        curves[f] = (idx, [curve[i] for i in idx])
-    learning_curves(figures / "learning_curve.png", curves, window)
-    score_histograms(figures / "histogram_native_vs_learned.png",
-                     {"native": [x["score"] for x in native], "learned policy": [x["score"] for x in learned]})
-    for f in families:
-        rows = [i for i, r in enumerate(results) if r["family"] == f]
-        score_histograms(figures / f"histogram_{f}.png",
-                         {f"{f}: native": [native[i]["score"] for i in rows],
-                          f"{f}: learned": [learned[i]["score"] for i in rows]})
-    policy_comparison(figures / "policies_per_family.png", {
-        label: {"all": _above(evaluation[key]), **{f: _above(per_object[f][key]) for f in families}}
-        for label, key in COMPARED_POLICIES.items() if key in evaluation
-    }, target=0.93)
+    _figures(context.out, families, training, window, results, native, learned, evaluation, per_object)
     _context_graphs(context.out, models, training["transitions"])
     stop_run = context.out / "haptic_stop.json"
     total_probes = models_run["probes"] + training["probes"] + sum(
@@ -403,6 +420,31 @@ def summarise(context, basis, families, models: ModelSet, training: dict, result
     }
 
 
+def _figures(out: Path, families, training: dict, window: int, results: list[dict], native: list[dict],
+             learned: list[dict], evaluation: dict, per_object: dict) -> None:
+    """Figs. 8-10: the learning curve, score histograms and the policies per family."""
+    figures, curve = out / "figures", training["curve"]
+    curves = {"all": (list(range(len(curve))), curve)}
+    for f in families:
+        idx = [i for i, fam in enumerate(training["families"]) if fam == f]
+        curves[f] = (idx, [curve[i] for i in idx])
+    learning_curves(figures / "learning_curve.png", curves, window,
+                    f"Learning the haptic policy: grasp score over {len(curve)} training trials, "
+                    f"moving average of {window}")
+    score_histograms(figures / "histogram_native_vs_learned.png",
+                     {"native": [x["score"] for x in native], "learned policy": [x["score"] for x in learned]})
+    for f in families:
+        rows = [i for i, r in enumerate(results) if r["family"] == f]
+        score_histograms(figures / f"histogram_{f}.png",
+                         {f"{f}: native": [native[i]["score"] for i in rows],
+                          f"{f}: learned": [learned[i]["score"] for i in rows]})
+    policy_comparison(figures / "policies_per_family.png", {
+        label: {"all": _above(evaluation[key]), **{f: _above(per_object[f][key]) for f in families}}
+        for label, key in COMPARED_POLICIES.items() if key in evaluation
+    }, target=0.93, target_label="paper: learned policy, all objects (93%)",
+        title=f"Grasps scoring above 0.7 on {len(results)} evaluation setups, per policy and family")
+
+
 #: Figure labels of the policies in ``figures/policies_per_family.png`` -> their summary keys.
 COMPARED_POLICIES = {"native": "native", "best single": "best_single", "learned": "learned",
                      "fixed order, haptic state": "fixed_order_haptic", "fixed order, sensed score": "fixed_order"}
@@ -420,8 +462,12 @@ def _context_graphs(out: Path, models: ModelSet, transitions: dict) -> None:
             graph.record([frozenset(q) for q in sequence])
         slug = controller.replace("(", "_").replace(")", "").replace(",", "")
         graph.save_graphml(out / f"context_graph_{slug}.graphml")
-        graph.draw(out / "figures" / f"context_graph_{slug}.png", title=f"context transitions of {controller}")
-    triangle = [m for m in models.models if m.tag and "triangular_prism" in m.tag]
-    if triangle:
-        draw_phase_portrait(triangle, [], out / "figures" / "models_triangular_prism.png",
-                            title="dynamic models, triangular prisms (all controllers)")
+        graph.draw(out / "figures" / f"context_graph_{slug}.png",
+                   title=f"context transitions of {controller} over {len(sequences)} activations in training")
+
+    def on_triangles(model) -> bool:
+        return "triangular_prism" in (model.tag or "")
+
+    if any(on_triangles(m) for m in models.models):
+        draw_phase_portrait(models.models, [], out / "figures" / "models_triangular_prism.png",
+                            title="dynamic models fitted on triangular prisms, per controller", shown=on_triangles)

@@ -32,8 +32,8 @@ def _trajectory(context):
 
 @hookimpl
 def cb_experiments():
-    from .common import WorldModel
-    from .haptic import HapticParameters
+    from .common import WorldModel, check_simulated_hand
+    from .haptic import HapticParameters, check_haptic
     from .magilla import EXPERIMENT as MAGILLA
     from .native import NativeParameters
     from .trajectory import TrajectoryParameters
@@ -43,17 +43,17 @@ def cb_experiments():
         MAGILLA,
         ExperimentSpec("haptic_grasp", _haptic, HapticParameters, learners=("haptic_models", "policy"),
                        description="haptic categories and a learned switching policy (paper 5.1, Figs. 8-10)",
-                       world=WorldModel),
+                       world=WorldModel, check=check_haptic),
         ExperimentSpec("visual_context", _visual, VisualParameters, learners=("visual_features",),
                        description="visual features learned from haptic utility (paper 6, Figs. 13, 15, 16)",
-                       world=WorldModel),
+                       world=WorldModel, check=check_simulated_hand),
         ExperimentSpec("trajectory", _trajectory, TrajectoryParameters,
                        learners=("haptic_models", "policy", "visual_features"),
                        description="the developmental trajectory and the vision-primed learned policy",
-                       world=WorldModel),
+                       world=WorldModel, check=check_simulated_hand),
         ExperimentSpec("native", _native, NativeParameters, learners=(),
                        description="random native controllers to convergence (paper Fig. 9a)",
-                       world=WorldModel),
+                       world=WorldModel, check=check_simulated_hand),
     ]
 
 

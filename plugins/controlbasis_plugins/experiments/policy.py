@@ -43,7 +43,8 @@ class Episode:
     probes: int
     decisions: int
     controllers: list[str]
-    patterns: dict[str, list[list[int]]] = field(default_factory=dict)
+    #: ``(controller, its membership patterns in order)`` for every activation of the trial.
+    patterns: list[tuple[str, list[list[int]]]] = field(default_factory=list)
 
 
 class HapticPolicyRunner:
@@ -58,9 +59,10 @@ class HapticPolicyRunner:
         self.decide_on_pattern = decide_on_pattern
         self.beta, self.timeout = beta, timeout
         self.labels = {c.name: c.labels for c in session.basis if c.name in models.controllers}
+        # A controller none of whose epochs gave a model has no haptic state: it runs natively.
         self.estimators = {
             c: MembershipEstimator(models.for_controller(c), threshold, floor=floor, hazard=hazard)
-            for c in self.labels if c in models.controllers
+            for c in self.labels if models.for_controller(c)
         }
 
     def episode(self, setup: TrialSetup | None, learner: QLearner, *, explore_rng=None, trial: int = 0,
@@ -103,7 +105,7 @@ class HapticPolicyRunner:
         state, actions = START, self._choices()
         action = first if first is not None and first in actions else choose(state, actions)
         current, controller, estimator, pattern = None, None, None, frozenset()
-        used, patterns, decisions = [], {}, 0
+        used, patterns, decisions = [], [], 0
         while True:
             if action != current:
                 session.activate(action)
@@ -114,7 +116,8 @@ class HapticPolicyRunner:
                 estimator = self.estimators.get(current)
                 if estimator is not None:
                     estimator.reset()
-                sequence = patterns.setdefault(current, [])
+                sequence = []
+                patterns.append((current, sequence))
                 placed = switch_fingers(world, self.labels[current])
                 status = Status.RUNNING if placed else Status.FAILED
             # Run until a decision point or the budget ends.

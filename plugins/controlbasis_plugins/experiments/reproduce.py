@@ -162,6 +162,13 @@ def _pct(value) -> str:
     return "—" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{100 * value:.0f}%"
 
 
+def _of(block) -> str:
+    """A stats block's fraction above 0.7 and its number of trials, e.g. ``93% of 100``."""
+    if not block:
+        return "—"
+    return f"{_pct(block.get('frac_above_0_7'))} of {block.get('n', '?')}"
+
+
 def _num(value, digits: int = 2) -> str:
     return "—" if value is None else f"{value:.{digits}f}"
 
@@ -185,8 +192,8 @@ def results_table(results: dict[str, dict]) -> list[str]:
         models = haptic["models"]
         rows.append(f"| dynamic models retained / data sets | 61 / 420 | {models['retained']} / {models['datasets']} |")
         ev = haptic["evaluation"]
-        rows.append(f"| native controllers: scores above 0.7 | 56% | {_pct(ev['native']['frac_above_0_7'])} |")
-        rows.append(f"| learned policy: scores above 0.7 | 93% | {_pct(ev['learned']['frac_above_0_7'])} |")
+        rows.append(f"| native controllers: scores above 0.7 | 56% | {_of(ev['native'])} |")
+        rows.append(f"| learned policy: scores above 0.7 | 93% | {_of(ev['learned'])} |")
         rows.append(f"| score std, native vs learned | learned \"substantially smaller\" | "
                     f"{_num(ev['native']['std_score'])} vs {_num(ev['learned']['std_score'])} |")
         rows.append(f"| best single controller ({ev['best_single']['controller']}): above 0.7 | — | "
@@ -218,8 +225,8 @@ def results_table(results: dict[str, dict]) -> list[str]:
             f"{_pct(_get(three, 'rectangular_prism', 'frac_above_0_7'))} vs "
             f"{_pct(_get(three, 'triangular_prism', 'frac_above_0_7'))} |"
         )
-        rows.append(f"| native baseline of the native experiment, beta = {native['beta']} | 56% | "
-                    f"{_pct(native['evaluation']['native']['frac_above_0_7'])} |")
+        rows.append(f"| native controllers in the native experiment (its own setups), beta = {native['beta']} | 56% | "
+                    f"{_of(native['evaluation']['native'])} |")
     if visual:
         op = visual["orientation_prediction"]
         rows.append(f"| orientation prediction, 2-fold CV: median error | \"on the order of the training noise\" | "
@@ -254,13 +261,13 @@ def results_table(results: dict[str, dict]) -> list[str]:
         rows.append("| Barrett hand: native vs learned, above 0.7 (Salisbury: "
                     f"{_pct(_get(salisbury, 'native', 'frac_above_0_7'))}"
                     f" vs {_pct(_get(salisbury, 'learned', 'frac_above_0_7'))}) | — | "
-                    f"{_pct(ev['native']['frac_above_0_7'])} vs {_pct(ev['learned']['frac_above_0_7'])} |")
+                    f"{_pct(ev['native']['frac_above_0_7'])} vs {_of(ev['learned'])} |")
     if magilla:
         rows.append(f"| Magilla reach and grasp: reach success, mean reach error | — | "
                     f"{_pct(_get(magilla, 'reach', 'success_rate'))}, "
                     f"{_num(1000 * (_get(magilla, 'reach', 'mean_error_m') or float('nan')), 1)} mm |")
         rows.append("| Magilla reach and grasp: grasps above 0.7 | — | "
-                    f"{_pct(_get(magilla, 'grasp', 'frac_above_0_7'))} |")
+                    f"{_of(_get(magilla, 'grasp'))} |")
     if trajectory:
         compound = _get(trajectory, "evaluation", "compound")
         if compound:
@@ -277,7 +284,15 @@ def write_report(out: Path, results: dict[str, dict], *, seed: int, quick: bool)
         "grasping with a humanoid robot*. Simulated Stanford/JPL hand in DART; scores are `1 - mu0`",
         "of the final grasp's true contacts (load-sharing floor `beta`, see docs/modelling_choices.md).",
         "",
-        f"Seed: {seed}. Mode: {'quick (reduced trial counts)' if quick else 'full'}.",
+        f"Seed: {seed}. Mode: {'quick' if quick else 'full'}. " + (
+            "**Quick mode reduces every trial count: it shows that each part runs, and its figures "
+            "are not comparable with the paper's.** Without `--quick`, the paper's counts." if quick else
+            "One seed's 100 evaluation trials carry about +-3 points; the README gives the figures "
+            "over many seeds."),
+        "",
+        "The experiments draw their own setups from the seed, so two rows of one policy (the native "
+        "controllers of the haptic and of the native experiment, say) differ by sampling; "
+        "`of N` is the number of trials behind a percentage.",
         "",
         "## Results",
         "",
@@ -322,8 +337,9 @@ def add_command(subparsers) -> None:
 
     p = subparsers.add_parser("reproduce", help="run the paper's experiments and write DIR/report.md")
     p.add_argument("--out", required=True, help="output directory")
-    p.add_argument("--quick", action="store_true", help="reduced trial counts (under 2 minutes)")
-    p.add_argument("--seed", type=seed_argument, default=0)
+    p.add_argument("--quick", action="store_true", help="reduced trial counts, a smoke test not comparable with the paper "
+                                                      "(about 75 s with --workers 2)")
+    p.add_argument("--seed", type=seed_argument, default=0, help="seed of every part (default 0)")
     add_executor_arguments(p)
     p.add_argument("--resume", action="store_true", help="reuse the parts already finished in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bars")

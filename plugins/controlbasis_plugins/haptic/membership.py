@@ -28,9 +28,17 @@ POSTERIOR_FLOOR = 1e-4
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
-def log_membership(model: DynamicModel, o: Sequence[float] | np.ndarray) -> float:
-    """``log M(theta, o)``; ``-inf`` when ``o``'s eps lies outside the model's domain."""
+def _observation(o: Sequence[float] | np.ndarray) -> tuple[float, float]:
     eps, eps_dot = float(o[0]), float(o[1])
+    if not (math.isfinite(eps) and math.isfinite(eps_dot)):
+        raise ModelError(f"membership: observation [eps, eps_dot] must be finite, got [{eps!r}, {eps_dot!r}]")
+    return eps, eps_dot
+
+
+def log_membership(model: DynamicModel, o: Sequence[float] | np.ndarray) -> float:
+    """``log M(theta, o)``; ``-inf`` when ``o``'s eps lies outside the model's domain. A
+    non-finite observation raises :class:`ModelError`."""
+    eps, eps_dot = _observation(o)
     lo, hi = model.domain
     if not lo <= eps <= hi:
         return -math.inf
@@ -122,7 +130,7 @@ class MembershipEstimator:
 
     def log_likelihoods(self, o: Sequence[float] | np.ndarray) -> np.ndarray:
         """``log M(theta_k, o)`` for every model ``k`` (``-inf`` outside its domain)."""
-        eps, eps_dot = float(o[0]), float(o[1])
+        eps, eps_dot = _observation(o)
         eta = eps_dot + self._K * (eps - self._eps0)
         log_m = self._log_norm - eta * eta * self._inv_2sigma2
         return np.where((self._lo <= eps) & (eps <= self._hi), log_m, -np.inf)

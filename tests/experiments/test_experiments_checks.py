@@ -1,0 +1,51 @@
+"""The grasp experiments' ``check``: what their parameter models cannot see is refused by
+``controlbasis check`` itself, before a run trains for minutes and then fails."""
+
+from pathlib import Path
+
+import pytest
+
+from controlbasis.errors import ScheduleError
+from controlbasis.kernel import Kernel
+from controlbasis.schedule import load_schedule
+
+SCHEDULES = Path(__file__).parents[2] / "schedules"
+ROBOTS = Path(__file__).parents[2] / "robots"
+
+
+def check(tmp_path, name: str, old: str = "", new: str = "") -> None:
+    text = (SCHEDULES / f"{name}.toml").read_text()
+    assert old in text
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text.replace(old, new, 1))
+    schedule = load_schedule(path)
+    Kernel.for_schedule(schedule).check(schedule)
+
+
+@pytest.mark.parametrize("name", ["haptic_grasp", "native", "visual_context", "haptic_then_visual"])
+def test_the_shipped_schedules_pass(tmp_path, name):
+    check(tmp_path, name)
+
+
+@pytest.mark.parametrize("order, message", [
+    ('["grasp(T,1)", "grasp(T,3)"]',
+     r"parameters.fixed_order\[1\]: unknown controller 'grasp\(T,3\)' \(did you mean 'grasp\(T,2\)'\?\)"),
+    ("[]", r"parameters.fixed_order: empty"),
+])
+def test_the_fixed_order_names_controllers_of_the_robot(tmp_path, order, message):
+    with pytest.raises(ScheduleError, match=r"haptic_grasp.toml: " + message):
+        check(tmp_path, "haptic_grasp", "checkpoint_every = 100", f"checkpoint_every = 100\nfixed_order = {order}")
+
+
+def test_the_membership_floor_is_below_the_threshold(tmp_path):
+    with pytest.raises(ScheduleError, match="membership_floor 0.6 must be below membership_threshold 0.5"):
+        check(tmp_path, "haptic_grasp", "checkpoint_every = 100", "checkpoint_every = 100\nmembership_floor = 0.6")
+
+
+def test_a_robot_dart_cannot_simulate_is_refused_by_check(tmp_path):
+    (tmp_path / "nourdf").mkdir()
+    text = (ROBOTS / "salisbury" / "robot.toml").read_text()
+    (tmp_path / "nourdf" / "robot.toml").write_text("\n".join(
+        line for line in text.splitlines() if not line.startswith("urdf")))
+    with pytest.raises(ScheduleError, match=r"nourdf/robot.toml names no urdf, and experiment 'native' simulates"):
+        check(tmp_path, "native", 'robot = "salisbury"', 'robot = "./nourdf"')

@@ -1,0 +1,75 @@
+"""Plugins loaded without installing them: ``controlbasis -p MODULE`` and ``CONTROLBASIS_PLUGINS``."""
+
+import os
+import types
+
+import pytest
+
+from controlbasis import hookimpl
+from controlbasis.cli import main
+from controlbasis.errors import PluginError, SupervisorError
+from controlbasis.kernel import Kernel
+from controlbasis.plugins import PLUGINS_ENV, create_plugin_manager, describe
+from controlbasis.schedule import load_schedule
+
+PLUGIN = '''"""Greeter: a benchmark that says hello.
+
+More text that the plugin listing leaves out."""
+
+from controlbasis import hookimpl
+from controlbasis.experiment import BenchmarkSpec
+
+
+@hookimpl
+def cb_benchmarks():
+    return [BenchmarkSpec("hello", lambda greeting="hi": {"said": greeting}, "says hello",
+                          options={"greeting": "hello"})]
+'''
+
+
+@pytest.fixture
+def greeter(tmp_path, monkeypatch):
+    (tmp_path / "greeter_plugin.py").write_text(PLUGIN)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delenv(PLUGINS_ENV, raising=False)
+    return "greeter_plugin"
+
+
+def test_dash_p_loads_a_module_into_every_command_and_leaves_the_environment(greeter, capsys):
+    assert main(["-p", greeter, "bench", "hello"]) == 0
+    assert '"said": "hello"' in capsys.readouterr().out  # called with the spec's options
+    assert main(["-p", greeter, "plugins"]) == 0
+    assert "greeter_plugin: Greeter: a benchmark that says hello." in capsys.readouterr().out
+    assert PLUGINS_ENV not in os.environ
+    assert main(["bench", "hello"]) == 2  # not loaded without it
+    assert "unknown benchmark 'hello'" in capsys.readouterr().err
+
+
+def test_the_environment_variable_loads_modules_for_third_party_kernels_only(greeter, monkeypatch):
+    monkeypatch.setenv(PLUGINS_ENV, f" {greeter} ,")
+    assert "hello" in Kernel().benchmarks
+    assert "hello" not in Kernel(builtins=(), entry_points=False).benchmarks
+
+
+def test_a_module_not_on_the_path_says_how_to_put_it_there(monkeypatch):
+    monkeypatch.setenv(PLUGINS_ENV, "no_such_plugin_module")
+    with pytest.raises(PluginError, match=r"No module named 'no_such_plugin_module' \(install its distribution, "
+                                          r"or put the folder that holds it on PYTHONPATH\)"):
+        create_plugin_manager(builtins=())
+
+
+def test_a_plugins_line_is_its_docstrings_first_sentence():
+    plugin = types.ModuleType("p", "Two lines: this one,\nand this one. Not this one.\n\nNor this.")
+    plugin.cb_benchmarks = hookimpl(lambda: [])
+    manager = create_plugin_manager(builtins=(), extra=[plugin], entry_points=False)
+    assert describe(manager, plugin) == "Two lines: this one, and this one."
+
+
+def test_activating_the_running_controller_says_so():
+    schedule = load_schedule(os.path.join(os.path.dirname(__file__), "..", "..", "schedules", "native.toml"))
+    session = Kernel.for_schedule(schedule).session(schedule)
+    session.activate("grasp(T,1)")
+    with pytest.raises(SupervisorError, match=r"'grasp\(T,1\)' is already running"):
+        session.activate("grasp(T,1)")
+    session.converged("grasp(T,1)")
+    session.activate("grasp(T,1)")  # a converged controller starts again
