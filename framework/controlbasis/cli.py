@@ -18,15 +18,6 @@ from pathlib import Path
 from .errors import ControlBasisError
 
 
-def _schedule_path(text: str) -> Path:
-    from .paths import schedules_dir
-
-    path = Path(text)
-    if path.exists() or path.suffix == ".toml" or len(path.parts) > 1:
-        return path
-    return schedules_dir() / f"{text}.toml"
-
-
 def seed_argument(text: str) -> int:
     """argparse type of ``--seed``: a non-negative integer (numpy's seeds are)."""
     try:
@@ -42,7 +33,7 @@ def _load(text: str):
     from .kernel import Kernel
     from .schedule import load_schedule
 
-    schedule = load_schedule(_schedule_path(text))
+    schedule = load_schedule(text)
     return Kernel.for_schedule(schedule), schedule
 
 

@@ -77,7 +77,9 @@ def cb_experiments() -> list[ExperimentSpec]:
 
     A schedule names its kind in ``experiment = "..."``; the spec's parameter model
     validates the schedule's ``[parameters]`` table (its optional ``world`` model the
-    ``[world]`` table), and its ``run`` function receives a
+    ``[world]`` table), its optional ``check(kernel, schedule, parameters)`` refuses what the
+    models cannot see (``controlbasis check`` and the runner call it before anything runs),
+    and its ``run`` function receives a
     :class:`~controlbasis.experiment.RunContext` (the kernel, the schedule, the validated
     parameters, the output directory, the seed, the resume flag and the executor) and
     returns the summary dictionary written to ``DIR/summary.json``. Independent trials run
@@ -92,7 +94,8 @@ def cb_benchmarks() -> list[BenchmarkSpec]:
     """Contribute named benchmarks for ``controlbasis bench NAME``.
 
     A benchmark is a function of no required arguments returning a JSON-ready dict of
-    measured figures (times in seconds unless the key says otherwise).
+    measured figures (times in seconds unless the key says otherwise); ``controlbasis
+    bench`` passes it the spec's ``options`` as keyword arguments.
 
     :return: a list of :class:`~controlbasis.experiment.BenchmarkSpec`.
     """

@@ -2,7 +2,7 @@
 
 Other robot code embeds controlbasis through this module alone::
 
-    schedule = load_schedule("schedules/haptic_grasp.toml")
+    schedule = load_schedule("haptic_grasp")    # schedules/haptic_grasp.toml
     kernel = Kernel.for_schedule(schedule)
     run = kernel.session(schedule)           # synthesises the supervisor
     run.enabled_controllers()                # what the DEDS supervisor allows now

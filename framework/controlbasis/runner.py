@@ -60,7 +60,7 @@ def claim_run(out: Path, schedule: Schedule, seed: int, *, resume: bool) -> None
         same_name = (name, held_seed) == (schedule.name, seed)
         what = "other settings" if same_name else f"schedule {name!r} seed {held_seed!r}"
         raise ControlBasisError(
-            f"{out}: holds a run of {what}, not {schedule.name!r} seed {seed} as in {source_of(schedule)}; "
+            f"{out}: holds a run of {what}, not {schedule.name!r} seed {seed} ({source_of(schedule)}); "
             "resume it with the same schedule and seed, or run into another --out"
         )
     write_json(path, content)

@@ -204,11 +204,22 @@ class Schedule(_Strict):
         return self
 
 
+def schedule_path(text: str | Path) -> Path:
+    """*text* as a schedule file: a path, or the name of one under ``schedules/``
+    (``"native"`` is ``schedules/native.toml``) when no such file exists here."""
+    from .paths import schedules_dir
+
+    path = Path(text)
+    if path.exists() or path.suffix == ".toml" or len(path.parts) > 1:
+        return path
+    return schedules_dir() / f"{text}.toml"
+
+
 def load_schedule(path: str | Path) -> Schedule:
-    """Read and validate the form of a schedule file; raise :class:`ScheduleError`. A
-    ``robot`` that is a path (see :func:`.robot.is_robot_path`) and not absolute is relative to
-    the file; it is made absolute, and must exist."""
-    path = Path(path)
+    """Read and validate the form of a schedule file (or a name, see :func:`schedule_path`);
+    raise :class:`ScheduleError`. A ``robot`` that is a path (see :func:`.robot.is_robot_path`)
+    and not absolute is relative to the file; it is made absolute, and must exist."""
+    path = schedule_path(path)
     data = read_toml(path, ScheduleError)
     schedule = validate(Schedule, data, str(path), ScheduleError)
     robot = schedule.robot

@@ -261,11 +261,10 @@ def plot_sweep(path: Path, metrics: Mapping[str, Mapping[str, Any]], title: str 
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from .cli import _schedule_path
     from .schedule import load_schedule
 
     seeds = parse_seeds(args.seeds)
-    schedule = load_schedule(_schedule_path(args.schedule))
+    schedule = load_schedule(args.schedule)
     path = run_sweep(schedule, seeds, Path(args.out), executor_from_args(args), progress=not args.quiet)
     print(f"wrote {path}")
     return 0

@@ -22,7 +22,7 @@ def test_descent_direction_is_the_true_derivative_on_a_curved_surface(angles):
     controller = GraspController(tuple("ABC"[: len(angles)]), ControllerParams(prior_curvature=1 / radius))
     controller.begin()
     points, normals = circle_contacts(angles, radius)
-    gradient = controller.descent_directions(points, normals)
+    gradient = controller.residual_gradient(points, normals)
     h = 1e-6
     for i in range(len(angles)):
         tangent = np.array([-math.sin(angles[i]), math.cos(angles[i]), 0.0])
@@ -40,8 +40,8 @@ def test_flat_model_is_blind_to_curvature():
     curved = GraspController(("A", "B"), ControllerParams(prior_curvature=25.0))
     curved.begin()
     # Two contacts on a circle: eps is all force imbalance, which only the normal's turn changes.
-    assert np.linalg.norm(flat.descent_directions(points, normals)) < 1e-9
-    assert np.linalg.norm(curved.descent_directions(points, normals)) > 1.0
+    assert np.linalg.norm(flat.residual_gradient(points, normals)) < 1e-9
+    assert np.linalg.norm(curved.residual_gradient(points, normals)) > 1.0
 
 
 @pytest.fixture(scope="module")
@@ -101,7 +101,7 @@ def test_model_step_is_the_exact_minimiser_on_flat_faces():
     controller.begin()
     points = np.array([[0.0, -0.02, 0.0], [0.01, 0.02, 0.0]])
     normals = np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]])
-    gradient = controller.descent_directions(points, normals)
+    gradient = controller.residual_gradient(points, normals)
     u = -gradient[0] / np.linalg.norm(gradient[0])
     step = controller.model_step(points, normals, 0, u, float(np.linalg.norm(gradient[0])))
     ts = np.linspace(0.0, 0.03, 3001)
@@ -121,7 +121,7 @@ def test_model_step_vanishes_at_a_minimum_where_eps_stays_positive():
     for offset in (0.004, 0.001, 0.00025):
         points = np.array([[-0.02 * n1[0], -0.02 * n1[1] + offset, 0.0], [-0.02 * n2[0], -0.02 * n2[1], 0.0]])
         normals = np.array([n1, n2])
-        gradient = controller.descent_directions(points, normals)
+        gradient = controller.residual_gradient(points, normals)
         i = int(np.argmax(np.linalg.norm(gradient, axis=1)))
         slope = float(np.linalg.norm(gradient[i]))
         steps.append(controller.model_step(points, normals, i, -gradient[i] / slope, slope))
@@ -139,7 +139,7 @@ def test_planar_probes_follow_the_surface_within_the_grasp_plane():
     free = GraspController(tuple("ABC"), ControllerParams(planar=False))
     planar = GraspController(tuple("ABC"), ControllerParams(planar=True))
     free.begin(), planar.begin()
-    full, inplane = free.descent_directions(points, normals), planar.descent_directions(points, normals)
+    full, inplane = free.residual_gradient(points, normals), planar.residual_gradient(points, normals)
     np.testing.assert_allclose(inplane[:, 2], 0.0, atol=1e-15)  # no vertical component
     np.testing.assert_allclose(np.sum(inplane * normals, axis=1), 0.0, atol=1e-15)  # tangent
     np.testing.assert_array_equal(inplane[2], 0.0)

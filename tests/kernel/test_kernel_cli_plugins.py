@@ -2,6 +2,7 @@
 
 import os
 import types
+from pathlib import Path
 
 import pytest
 
@@ -73,3 +74,10 @@ def test_activating_the_running_controller_says_so():
         session.activate("grasp(T,1)")
     session.converged("grasp(T,1)")
     session.activate("grasp(T,1)")  # a converged controller starts again
+
+
+def test_load_schedule_takes_a_name_as_the_command_line_does(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert load_schedule("native").name == "native"
+    (tmp_path / "native.toml").write_text((Path(__file__).parents[2] / "schedules" / "haptic_grasp.toml").read_text())
+    assert load_schedule("native.toml").name == "haptic_grasp"  # a file here is a file

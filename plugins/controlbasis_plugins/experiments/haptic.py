@@ -134,6 +134,8 @@ def model_epoch(task: tuple) -> dict:
 
 
 def build_phase(context: RunContext, basis, families, world_config, params) -> ModelSet:
+    """Phase 1: the model epochs, one model per epoch, the redundant ones dropped. Writes
+    ``models.json`` and ``models_run.json`` (the epochs' probes, scores and observations)."""
     path, run_path = context.out / "models.json", context.out / "models_run.json"
     if context.resume and path.exists() and run_path.exists() and "epochs" in read_json(run_path):
         return ModelSet.load(path)
@@ -267,6 +269,8 @@ def haptic_stop_phase(context: RunContext, world_config, families) -> frozenset[
 
 
 def evaluation_trial(task: tuple) -> dict:
+    """One evaluation setup run by every policy: each controller alone, the learned greedy
+    policy, the fixed order (and the fixed order on haptic states); scores and probes."""
     schedule, world_config, models_path, params, learner_json, setup, order, stop_states = task
     models = _models_cached(models_path)
     runner = _runner(schedule, world_config, models, params)
@@ -302,6 +306,7 @@ def _models_cached(path: str) -> ModelSet:
 
 def evaluate_phase(context: RunContext, world_config, learner: QLearner, families,
                    stop_states: frozenset[str] | None = None) -> list[dict]:
+    """Phase 3: :func:`evaluation_trial` on ``trials.evaluation`` fresh setups."""
     schedule, params = context.schedule, context.parameters
     trial_setups = setups(context.seed, "eval", schedule.trials.evaluation, families)
     models_path = str((context.out / "models.json").resolve())
@@ -317,6 +322,7 @@ def evaluate_phase(context: RunContext, world_config, learner: QLearner, familie
 
 
 def run(context: RunContext) -> dict:
+    """``experiment = "haptic_grasp"``: the three phases, then the summary and figures."""
     schedule, params = context.schedule, context.parameters
     basis = context.kernel.basis(schedule.robot)
     families = tuple(schedule.objects) or ("cylinder", "rectangular_prism", "triangular_prism")

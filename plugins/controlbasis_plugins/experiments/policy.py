@@ -169,9 +169,11 @@ class HapticPolicyRunner:
         learner.update(START, controller, 0.0, state, actions, terminal=False)
 
     def _choices(self) -> list[str]:
+        """The policy's controllers the supervisor enables now."""
         return [c for c in self.session.enabled_controllers() if c in self.labels]
 
     def score(self, controller: str) -> float:
+        """The terminal reward: the score of *controller*'s fingers' true contacts now."""
         return score_of(true_mu0(self.world, self.labels[controller], self.beta))
 
     def _final_pattern(self, controller: str, observations) -> frozenset[int]:

@@ -53,6 +53,8 @@ ALGORITHM = "gauss-newton-step/2"  # /2: probes in the grasp plane by default (p
 
 
 class Status(enum.Enum):
+    """A controller's state: running, at its attractor (converged), or unable to go on."""
+
     RUNNING = "running"
     CONVERGED = "converged"
     FAILED = "failed"
@@ -90,6 +92,9 @@ class ControllerParams:
 
 @dataclass
 class StepResult:
+    """One :meth:`GraspController.step`: the status after it, ``eps`` before the probe and
+    its change ``eps_dot`` over the probe, the finger that moved and why it stopped."""
+
     status: Status
     eps: float
     eps_dot: float
@@ -116,13 +121,14 @@ class GraspController:
         self._quiet = 0
         self.status = Status.RUNNING
 
-    def descent_directions(self, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
-        """``d eps / d d_i`` for each contact under the local convex-patch model, (k, 3)."""
+    def residual_gradient(self, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+        """``d eps / d d_i`` for each contact under the local convex-patch model, (k, 3): the
+        uphill direction of each fingertip's displacement (the controller probes against it)."""
         rho, grad_p = residual_and_gradient(points, normals, length_scale=self.params.length_scale)
         return self._descent(points, normals, rho, grad_p)
 
     def _descent(self, points: np.ndarray, normals: np.ndarray, rho: np.ndarray, grad_p: np.ndarray) -> np.ndarray:
-        """:meth:`descent_directions` from the grasp's residual and its gradient."""
+        """:meth:`residual_gradient` from the grasp's residual and its gradient."""
         scale = self.params.length_scale
         arms = points - reference_point(points)
         grad_n = 2.0 * rho[:3] + 2.0 / scale * cross(rho[3:], arms)
@@ -179,6 +185,7 @@ class GraspController:
         return np.array([r.position for r in readings]), np.array([r.normal for r in readings])
 
     def residual(self, world) -> float | None:
+        """``eps`` of the sensed contacts now, or None when a finger is out of contact."""
         contacts = self.sensed(world)
         if contacts is None:
             return None
@@ -221,7 +228,7 @@ class GraspController:
             if after <= p.eps_goal or self._quiet >= p.settle or self.trust < p.min_step:
                 return self._finish(Status.CONVERGED, after, eps_dot, self.labels[i], "attractor reached")
             return StepResult(Status.RUNNING, after, eps_dot, self.labels[i])
-        return self._finish(Status.CONVERGED, eps, 0.0, reason="no tangential gradient")
+        return self._finish(Status.CONVERGED, eps, 0.0, reason="no tangential gradient, or no step of it above min_step")
 
     def _finish(self, status: Status, eps: float, eps_dot: float, finger=None, reason="") -> StepResult:
         self.status = status
