@@ -49,3 +49,13 @@ def test_a_robot_dart_cannot_simulate_is_refused_by_check(tmp_path):
         line for line in text.splitlines() if not line.startswith("urdf")))
     with pytest.raises(ScheduleError, match=r"nourdf/robot.toml names no urdf, and experiment 'native' simulates"):
         check(tmp_path, "native", 'robot = "salisbury"', 'robot = "./nourdf"')
+
+
+def test_visual_families_and_magillas_controller_are_checked(tmp_path):
+    with pytest.raises(ScheduleError, match=r"parameters.grasp_families\[0\]: unknown object family 'cylindre' "
+                                            r"\(did you mean 'cylinder'\?\)"):
+        check(tmp_path, "visual_context", 'grasp_families = ["rectangular_prism", "triangular_prism"]',
+              'grasp_families = ["cylindre"]')
+    check(tmp_path, "magilla_reach_grasp")
+    with pytest.raises(ScheduleError, match=r"parameters.grasp_controller: unknown controller 'grasp\(T,3\)'"):
+        check(tmp_path, "magilla_reach_grasp", 'grasp_controller = "grasp(T,1,2)"', 'grasp_controller = "grasp(T,3)"')

@@ -268,9 +268,20 @@ def run(context: RunContext) -> dict:
     }
 
 
+def check_magilla(kernel, schedule, params: MagillaParameters) -> None:
+    """``ExperimentSpec.check``: the grasp controller is one of the robot's basis."""
+    from controlbasis.errors import ScheduleError, unknown_name
+    from controlbasis.schedule import source_of
+
+    names = kernel.basis(schedule.robot).names
+    if params.grasp_controller not in names:
+        raise ScheduleError(unknown_name("controller", params.grasp_controller, names,
+                                         where=f"{source_of(schedule)}: parameters.grasp_controller"))
+
+
 EXPERIMENT = ExperimentSpec("magilla_reach_grasp", run, MagillaParameters, learners=(),
                             description="stereo-located reach with the WAM, then a Barrett grasp (Magilla)",
-                            world=WorldModel)
+                            world=WorldModel, check=check_magilla)
 
 
 @hookimpl

@@ -37,7 +37,7 @@ def cb_experiments():
     from .magilla import EXPERIMENT as MAGILLA
     from .native import NativeParameters
     from .trajectory import TrajectoryParameters
-    from .visual import VisualParameters
+    from .visual import VisualParameters, check_visual
 
     return [
         MAGILLA,
@@ -46,7 +46,7 @@ def cb_experiments():
                        world=WorldModel, check=check_haptic),
         ExperimentSpec("visual_context", _visual, VisualParameters, learners=("visual_features",),
                        description="visual features learned from haptic utility (paper 6, Figs. 13, 15, 16)",
-                       world=WorldModel, check=check_simulated_hand),
+                       world=WorldModel, check=check_visual),
         ExperimentSpec("trajectory", _trajectory, TrajectoryParameters,
                        learners=("haptic_models", "policy", "visual_features"),
                        description="the developmental trajectory and the vision-primed learned policy",

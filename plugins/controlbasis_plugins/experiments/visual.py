@@ -47,7 +47,7 @@ from controlbasis.experiment import RunContext
 from controlbasis.parallel import map_tasks
 from controlbasis.schedule import source_of
 
-from .common import ControlModel, _Strict, score_of, stats
+from .common import ControlModel, _Strict, check_simulated_hand, score_of, stats
 from .figures import new_figure, save
 from .progress import progress_bar
 from .trials import TrialSetup, begin_trial, run_to_convergence, setups, trial_rng, true_mu0
@@ -230,18 +230,23 @@ def grasp_stats(rows: Sequence[dict]) -> dict:
 # --- the experiment ----------------------------------------------------------------------------
 
 
+def check_visual(kernel, schedule, params: VisualParameters) -> None:
+    """``ExperimentSpec.check``: a simulated hand, and object families the plugins know."""
+    check_simulated_hand(kernel, schedule, params)
+    known = kernel.object_families
+    for where, names in (("data.objects", params.data.objects), ("grasp_families", params.grasp_families)):
+        for i, name in enumerate(names):
+            if name not in known:
+                raise ScheduleError(unknown_name("object family", name, known,
+                                                 where=f"{source_of(schedule)}: parameters.{where}[{i}]"))
+
+
 def run(context: RunContext) -> dict:
     schedule, params = context.schedule, context.parameters
     world_config = context.world.config(schedule.robot)
     control = params.control.params()
     timeout = schedule.trials.timeout_probes
     timing: dict[str, float | bool] = {}
-    known = context.kernel.object_families
-    for where, names in (("data.objects", params.data.objects), ("grasp_families", params.grasp_families)):
-        for name in names:
-            if name not in known:
-                raise ScheduleError(unknown_name("object family", name, known,
-                                                 where=f"{source_of(schedule)}: parameters.{where}"))
 
     started = time.perf_counter()
     settings = DataSettings(context.seed, params.data, params.camera, world_config, control, params.beta, timeout)
