@@ -24,14 +24,20 @@ def _record(schedule: Schedule, seed: int) -> dict:
     return {"format": RUN_FORMAT, "schedule": json.loads(schedule.model_dump_json()), "seed": seed}
 
 
+def _holds(held: object, record: dict) -> bool:
+    return isinstance(held, dict) and all(held.get(key) == value for key, value in record.items())
+
+
 def holds_run(out: Path, schedule: Schedule, seed: int) -> bool:
     """Whether *out* records a run of exactly *schedule* (every setting) and *seed*."""
     path = Path(out) / MANIFEST
-    return path.exists() and read_json(path) == _record(schedule, seed)
+    return path.exists() and _holds(read_json(path), _record(schedule, seed))
 
 
-def _empty(folder: Path) -> None:
+def _remove_all_but(folder: Path, kept: set[str]) -> None:
     for entry in folder.iterdir():
+        if entry.name in kept:
+            continue
         if entry.is_dir() and not entry.is_symlink():
             shutil.rmtree(entry)
         else:
@@ -42,17 +48,17 @@ def claim_run(out: Path, schedule: Schedule, seed: int, *, resume: bool) -> None
     """Record in *out* the schedule and seed run there. A resumed run must match the record:
     checkpoints of another schedule or seed would be continued into a result of neither.
 
-    A new run (no *resume*) into a folder that holds an earlier run empties it first, so that
-    nothing of that run (its models, checkpoints, figures) is resumed or reported as this
-    run's. A folder without a record is left as it is.
+    A new run (no *resume*) into a folder that holds an earlier run first removes what runs
+    wrote there, so that nothing of that run (its models, checkpoints, figures) is resumed or
+    reported as this run's. What the folder held before its first run is kept: the record
+    lists it (``kept``). A record without that list (an older version's) keeps everything
+    but ``checkpoints/``.
     """
     path = out / MANIFEST
     content = _record(schedule, seed)
-    if not resume and path.exists():
-        _empty(out)
-    if resume and path.exists():
-        held = read_json(path)
-        if held == content:
+    held = read_json(path) if path.exists() else None
+    if resume and held is not None:
+        if _holds(held, content):
             return
         held = held if isinstance(held, dict) else {}
         name = held["schedule"].get("name") if isinstance(held.get("schedule"), dict) else None
@@ -63,7 +69,15 @@ def claim_run(out: Path, schedule: Schedule, seed: int, *, resume: bool) -> None
             f"{out}: holds a run of {what}, not {schedule.name!r} seed {seed} ({source_of(schedule)}); "
             "resume it with the same schedule and seed, or run into another --out"
         )
-    write_json(path, content)
+    if held is None:
+        kept = sorted(entry.name for entry in out.iterdir())
+    elif isinstance(held, dict) and isinstance(held.get("kept"), list):
+        kept = sorted(str(name) for name in held["kept"])
+        _remove_all_but(out, set(kept))
+    else:
+        kept = sorted(entry.name for entry in out.iterdir() if entry.name not in (MANIFEST, CHECKPOINTS))
+        _remove_all_but(out, set(kept))
+    write_json(path, {**content, "kept": kept})
 
 
 def run_schedule(

@@ -128,13 +128,26 @@ def test_a_new_run_leaves_nothing_of_the_run_before_to_resume(tmp_path):
         kernel = Kernel.for_schedule(schedule, plugins=[phased_plugin(kill_in)], builtins=(), entry_points=False)
         return json.loads(run_schedule(kernel, schedule, out, seed=seed, resume=resume, progress=False).read_text())
 
+    out.mkdir()
+    (out / "my_notes.md").write_text("mine")  # the user's, before any run: never removed
     kill_in["phase"] = "p2"
     with pytest.raises(KeyboardInterrupt):
         attempt(1)
-    (out / "notes_of_run_1.json").write_text("{}")  # what a run writes beside its checkpoints
+    (out / "models_of_run_1.json").write_text("{}")  # what a run writes beside its checkpoints
     kill_in["phase"] = "p1"
     with pytest.raises(KeyboardInterrupt):
         attempt(2)
-    assert not (out / "notes_of_run_1.json").exists()
+    assert not (out / "models_of_run_1.json").exists()
     kill_in.clear()
     assert attempt(2, resume=True)["values"] == [200, 201, 202, 200, 201, 202]
+    assert attempt(3)["values"][0] == 300 and (out / "my_notes.md").read_text() == "mine"
+    assert json.loads((out / MANIFEST).read_text())["kept"] == ["my_notes.md"]
+
+
+def test_a_record_of_an_older_version_keeps_all_but_the_checkpoints(tmp_path):
+    schedule, out = load_schedule(write(tmp_path, SCHEDULE)), tmp_path / "run"
+    (out / "checkpoints" / "p1").mkdir(parents=True)
+    (out / "summary.json").write_text("{}")
+    (out / MANIFEST).write_text(json.dumps({"format": "controlbasis.run/1", "schedule": {}, "seed": 0}))
+    assert go(schedule, out, 0)["steps"] == 1
+    assert not (out / "checkpoints").exists() and (out / "steps.json").exists()
