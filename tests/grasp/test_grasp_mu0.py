@@ -154,9 +154,9 @@ EDGES = mu0_module._least_on_edges
 
 def exact_against_bisection(count, seed, singles=0):
     """Worst |d theta| between the exact path and the reference bisection (same feasibility
-    test) over planar and 3-D grasps at four load floors; also counts fallbacks."""
+    test) over planar and 3-D grasps at four load floors, and the number of grasps."""
     rng = np.random.default_rng(seed)
-    worst, cases, fallbacks = 0.0, 0, 0
+    worst, cases = 0.0, 0
     for beta in (0.0, 0.5, 0.75, 1.0):
         for make in (planar_grasps, spatial_grasps):
             points, normals = make(rng, count, 3)
@@ -230,7 +230,6 @@ offsets = st.lists(st.floats(-1.2, 1.2), min_size=3, max_size=3)
 
 
 def well_spread(a):
-    gaps = np.diff(np.sort(np.r_[a, a[0] + 2 * np.pi]))
     return np.min(np.abs(np.angle(np.exp(1j * (np.array(a)[:, None] - np.array(a)[None]))) + np.eye(3) * 9)) > 0.05
 
 

@@ -3,7 +3,6 @@
 import json
 
 import numpy as np
-import pytest
 
 from controlbasis.kernel import Kernel
 from controlbasis.paths import schedules_dir

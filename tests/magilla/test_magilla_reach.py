@@ -1,6 +1,5 @@
 """The WAM's kinematics and reach controller, and the BiSight stereo triangulation."""
 
-import dataclasses
 import math
 
 import dartpy as dart
