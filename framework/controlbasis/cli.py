@@ -214,7 +214,7 @@ def _leading_plugins(argv: Sequence[str]) -> list[str]:
             names.append(token.partition("=")[2])
             i += 1
         elif token.startswith("-p") and not token.startswith("--") and len(token) > 2:
-            names.append(token[2:])
+            names.append(token[2:].removeprefix("="))
             i += 1
         else:
             return names

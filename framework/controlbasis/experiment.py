@@ -33,7 +33,7 @@ class RunContext:
     validated by the spec's models (``world`` is None for a spec without one). ``executor``
     runs the experiment's independent work: :meth:`map` (results that survive a kill), or
     ``map_tasks(f, tasks, context.executor)``. With ``resume``, the experiment continues
-    from the checkpoints it left in ``out``.
+    from the checkpoints it left in ``out``: those :meth:`resumable` accepts.
     """
 
     kernel: Kernel
@@ -45,10 +45,23 @@ class RunContext:
     executor: ExecutorConfig = ExecutorConfig("serial")
     progress: bool = True
     world: BaseModel | None = None
+    claimed_ns: int = 0  # when the run claimed ``out`` (see controlbasis.runner.claim_run)
 
     @property
     def workers(self) -> int:
         return self.executor.workers
+
+    def resumable(self, path: Path) -> bool:
+        """Whether this run may continue from *path*, a file it saves to resume from: with
+        ``resume``, *path* exists and was written since the run claimed ``out``. A file an
+        earlier run left there (another seed, say, killed in a later phase) is not. Ask this,
+        not ``resume and path.exists()``."""
+        if not self.resume:
+            return False
+        try:
+            return Path(path).stat().st_mtime_ns >= self.claimed_ns
+        except FileNotFoundError:
+            return False
 
     def map(self, function: Callable, items, phase: str, *, on_result: Callable | None = None) -> list:
         """``[function(item) for item in items]`` on ``executor``, each result saved in
@@ -56,8 +69,9 @@ class RunContext:
         tasks that finished before the kill. Results must be JSON data and numpy arrays, and are
         returned as read back from those files (see :func:`~controlbasis.parallel.resumable_map`). The
         runner removes ``out/checkpoints`` once the summary is written."""
-        return resumable_map(function, items, self.out / CHECKPOINTS / phase, self.executor,
-                             resume=self.resume, on_result=on_result)
+        folder = self.out / CHECKPOINTS / phase
+        return resumable_map(function, items, folder, self.executor,
+                             resume=self.resumable(folder / "tasks.json"), on_result=on_result)
 
 
 @dataclass(frozen=True)

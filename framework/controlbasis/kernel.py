@@ -252,6 +252,10 @@ class Session:
             self.running = None
 
     def release(self, effector: str) -> None:
+        """Report that *effector*, engaged by a controller that ran, let go."""
+        if effector not in self.engaged:
+            raise SupervisorError(f"effector {effector!r} is not engaged; engaged: "
+                                  f"{', '.join(sorted(self.engaged)) or 'none'}")
         self._observe(release_event(effector))
         self.engaged.discard(effector)
 

@@ -176,6 +176,10 @@ def _ray_map(function, items: Sequence, config: ExecutorConfig, on_result) -> li
         if config.address:
             _check_reachable(config.address)
         options: dict[str, Any] = {"address": config.address} if config.address else {"num_cpus": config.workers}
+        from .plugins import PLUGINS_ENV
+
+        if os.environ.get(PLUGINS_ENV):  # the -p plugins, for workers on any node
+            options["runtime_env"] = {"env_vars": {PLUGINS_ENV: os.environ[PLUGINS_ENV]}}
         try:
             ray.init(include_dashboard=False, log_to_driver=False, **options)
         except (ConnectionError, RuntimeError, ValueError) as exc:

@@ -53,9 +53,11 @@ class RobotModel(_Strict):
 
     @model_validator(mode="after")
     def _consistent(self) -> "RobotModel":
-        # Names identify resources; labels name controllers (grasp(T,1)): both must be unique.
-        for table, items in (("effectors", self.effectors), ("sensors", self.sensors)):
-            for key in ("name", "label"):
+        # Names identify resources and effector labels name controllers (grasp(T,1)): unique.
+        # Sensor labels may repeat (a tactile sensor and a camera on one finger); a controller
+        # name they would compose twice is refused with the basis.
+        for table, keys, items in (("effectors", ("name", "label"), self.effectors), ("sensors", ("name",), self.sensors)):
+            for key in keys:
                 first: dict[str, int] = {}
                 for j, item in enumerate(items):
                     value = getattr(item, key)

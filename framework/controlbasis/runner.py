@@ -34,25 +34,15 @@ def holds_run(out: Path, schedule: Schedule, seed: int) -> bool:
     return path.exists() and _holds(read_json(path), _record(schedule, seed))
 
 
-def _remove_all_but(folder: Path, kept: set[str]) -> None:
-    for entry in folder.iterdir():
-        if entry.name in kept:
-            continue
-        if entry.is_dir() and not entry.is_symlink():
-            shutil.rmtree(entry)
-        else:
-            entry.unlink()
-
-
 def claim_run(out: Path, schedule: Schedule, seed: int, *, resume: bool) -> None:
     """Record in *out* the schedule and seed run there. A resumed run must match the record:
     checkpoints of another schedule or seed would be continued into a result of neither.
 
-    A new run (no *resume*) into a folder that holds an earlier run first removes what runs
-    wrote there, so that nothing of that run (its models, checkpoints, figures) is resumed or
-    reported as this run's. What the folder held before its first run is kept: the record
-    lists it (``kept``). A record without that list (an older version's) keeps everything
-    but ``checkpoints/``.
+    A new run (no *resume*, or no record yet) writes the record afresh, and the record's
+    modification time marks the claim: what an earlier run left in *out* is older, and
+    :meth:`RunContext.resumable` never lets this run continue from it. Of that run, the
+    kernel removes its own files (``summary.json``, ``checkpoints/``); nothing else in the
+    folder is touched, and the experiment's outputs are overwritten as it writes them.
     """
     path = out / MANIFEST
     content = _record(schedule, seed)
@@ -69,15 +59,15 @@ def claim_run(out: Path, schedule: Schedule, seed: int, *, resume: bool) -> None
             f"{out}: holds a run of {what}, not {schedule.name!r} seed {seed} ({source_of(schedule)}); "
             "resume it with the same schedule and seed, or run into another --out"
         )
-    if held is None:
-        kept = sorted(entry.name for entry in out.iterdir())
-    elif isinstance(held, dict) and isinstance(held.get("kept"), list):
-        kept = sorted(str(name) for name in held["kept"])
-        _remove_all_but(out, set(kept))
-    else:
-        kept = sorted(entry.name for entry in out.iterdir() if entry.name not in (MANIFEST, CHECKPOINTS))
-        _remove_all_but(out, set(kept))
-    write_json(path, {**content, "kept": kept})
+    if held is not None:
+        shutil.rmtree(out / CHECKPOINTS, ignore_errors=True)
+        (out / "summary.json").unlink(missing_ok=True)
+    write_json(path, content)
+
+
+def claimed_ns(out: Path) -> int:
+    """When the run in *out* claimed it: its record's modification time (ns)."""
+    return (Path(out) / MANIFEST).stat().st_mtime_ns
 
 
 def run_schedule(
@@ -125,6 +115,7 @@ def run_schedule(
         resume=resume,
         executor=executor or ExecutorConfig("local", max(1, workers)),
         progress=progress,
+        claimed_ns=claimed_ns(out),
     )
     started = time.perf_counter()
     summary = experiments[schedule.experiment].run(context)

@@ -81,3 +81,16 @@ def test_load_schedule_takes_a_name_as_the_command_line_does(tmp_path, monkeypat
     assert load_schedule("native").name == "native"
     (tmp_path / "native.toml").write_text((Path(__file__).parents[2] / "schedules" / "haptic_grasp.toml").read_text())
     assert load_schedule("native.toml").name == "haptic_grasp"  # a file here is a file
+
+
+def test_releasing_an_effector_that_is_not_engaged_says_so():
+    schedule = load_schedule("native")
+    session = Kernel.for_schedule(schedule).session(schedule)
+    session.activate("grasp(T,1)")
+    with pytest.raises(SupervisorError, match=r"effector 'finger_2' is not engaged; engaged: finger_1, finger_T"):
+        session.release("finger_2")
+
+
+def test_dash_p_with_an_equals_sign_names_the_module(greeter, capsys):
+    assert main([f"-p={greeter}", "bench", "hello"]) == 0
+    assert main([f"--plugin={greeter}", "bench", "hello"]) == 0

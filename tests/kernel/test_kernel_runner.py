@@ -129,25 +129,42 @@ def test_a_new_run_leaves_nothing_of_the_run_before_to_resume(tmp_path):
         return json.loads(run_schedule(kernel, schedule, out, seed=seed, resume=resume, progress=False).read_text())
 
     out.mkdir()
-    (out / "my_notes.md").write_text("mine")  # the user's, before any run: never removed
+    (out / "my_notes.md").write_text("mine")
     kill_in["phase"] = "p2"
     with pytest.raises(KeyboardInterrupt):
         attempt(1)
-    (out / "models_of_run_1.json").write_text("{}")  # what a run writes beside its checkpoints
+    (out / "analysis.csv").write_text("mine too")  # a file of the user's, added between runs
     kill_in["phase"] = "p1"
     with pytest.raises(KeyboardInterrupt):
         attempt(2)
-    assert not (out / "models_of_run_1.json").exists()
     kill_in.clear()
     assert attempt(2, resume=True)["values"] == [200, 201, 202, 200, 201, 202]
-    assert attempt(3)["values"][0] == 300 and (out / "my_notes.md").read_text() == "mine"
-    assert json.loads((out / MANIFEST).read_text())["kept"] == ["my_notes.md"]
+    assert attempt(3)["values"][0] == 300
+    assert (out / "my_notes.md").read_text() == "mine" and (out / "analysis.csv").read_text() == "mine too"
 
 
-def test_a_record_of_an_older_version_keeps_all_but_the_checkpoints(tmp_path):
+def test_resumable_accepts_only_what_this_run_wrote(tmp_path):
+    """``RunContext.resumable``: an experiment's own resume file left by an earlier run is not
+    continued, though it is in the folder when this run resumes."""
     schedule, out = load_schedule(write(tmp_path, SCHEDULE)), tmp_path / "run"
-    (out / "checkpoints" / "p1").mkdir(parents=True)
-    (out / "summary.json").write_text("{}")
-    (out / MANIFEST).write_text(json.dumps({"format": "controlbasis.run/1", "schedule": {}, "seed": 0}))
-    assert go(schedule, out, 0)["steps"] == 1
-    assert not (out / "checkpoints").exists() and (out / "steps.json").exists()
+    seen = []
+
+    def run(context):
+        seen.append((context.seed, context.resumable(context.out / "state.json")))
+        if context.seed == 2 and not context.resume:
+            raise KeyboardInterrupt  # killed before it saved its state
+        (context.out / "state.json").write_text(str(context.seed))
+        if context.seed == 1 and not context.resume:
+            raise KeyboardInterrupt  # killed after it saved its state
+        return {}
+
+    plugin = types.ModuleType("state")
+    plugin.cb_experiments = hookimpl(lambda: [ExperimentSpec("count", run=run)])
+    kernel = Kernel.for_schedule(schedule, plugins=[plugin], builtins=(), entry_points=False)
+    for seed, resume, killed in ((1, False, True), (1, True, False), (2, False, True), (2, True, False)):
+        if killed:
+            with pytest.raises(KeyboardInterrupt):
+                run_schedule(kernel, schedule, out, seed=seed, resume=resume, progress=False)
+        else:
+            run_schedule(kernel, schedule, out, seed=seed, resume=resume, progress=False)
+    assert seen == [(1, False), (1, True), (2, False), (2, False)]  # seed 1's state is not seed 2's

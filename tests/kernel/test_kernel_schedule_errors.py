@@ -183,12 +183,16 @@ def test_robot_errors_name_the_file_and_the_key_path(tmp_path, old, new, pattern
         load_robot(path)
 
 
-def test_duplicate_sensor_labels_are_refused(tmp_path):
+def test_sensor_labels_may_repeat_but_sensor_names_may_not(tmp_path):
     text = (DATA / "twofinger" / "robot.toml").read_text()
     sensors = [m.start() for m in re.finditer(r"\[\[sensors\]\]", text)]
     second = text[sensors[1]:].replace('label = "R"', 'label = "L"', 1)
     (tmp_path / "robot.toml").write_text(text[: sensors[1]] + second)
-    with pytest.raises(RobotError, match=r"robot\.toml: sensors\[1\]\.label: duplicate sensor label: sensors\[0\] has it too"):
+    load_robot(tmp_path / "robot.toml")  # labels of sensors name no controller
+    name = re.search(r'name = "([^"]+)"', text[sensors[0]:])[1]
+    renamed = re.sub(r'name = "[^"]+"', f'name = "{name}"', text[sensors[1]:], count=1)
+    (tmp_path / "robot.toml").write_text(text[: sensors[1]] + renamed)
+    with pytest.raises(RobotError, match=r"robot\.toml: sensors\[1\]\.name: duplicate sensor name: sensors\[0\] has it too"):
         load_robot(tmp_path / "robot.toml")
 
 

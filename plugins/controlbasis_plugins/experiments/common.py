@@ -43,7 +43,7 @@ def check_simulated_hand(kernel, schedule, parameters) -> None:
     from .trials import DEFAULT_WORLD
 
     robot = kernel.robot(schedule.robot)
-    where = f"{source_of(schedule)}: robot: {robot.directory / 'robot.toml'}"
+    where = f"{source_of(schedule)}: robot: {robot.source}"
     if robot.urdf_path is None:
         raise ScheduleError(f"{where} names no urdf, and experiment {schedule.experiment!r} simulates the "
                             "hand in DART from one (see robots/salisbury)")

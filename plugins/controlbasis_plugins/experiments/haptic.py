@@ -137,7 +137,7 @@ def build_phase(context: RunContext, basis, families, world_config, params) -> M
     """Phase 1: the model epochs, one model per epoch, the redundant ones dropped. Writes
     ``models.json`` and ``models_run.json`` (the epochs' probes, scores and observations)."""
     path, run_path = context.out / "models.json", context.out / "models_run.json"
-    if context.resume and path.exists() and run_path.exists() and "epochs" in read_json(run_path):
+    if context.resumable(path) and context.resumable(run_path) and "epochs" in read_json(run_path):
         return ModelSet.load(path)
     schedule = context.schedule
     tasks, keys, replay_order = [], [], []
@@ -194,7 +194,7 @@ def train_phase(context: RunContext, runner: HapticPolicyRunner, families, on_tr
     learner = _new_learner(schedule)
     state = {"trial": 0, "curve": [], "families": [], "probes": 0, "transitions": {}}
     resumed = False
-    if context.resume and path.exists():
+    if context.resumable(path):
         resumed = True
         saved = read_json(path)
         if saved.get("format") != CHECKPOINT_FORMAT:
@@ -255,7 +255,7 @@ def haptic_stop_phase(context: RunContext, world_config, families) -> frozenset[
     if n == 0:
         return None
     path = context.out / "haptic_stop.json"
-    if context.resume and path.exists():
+    if context.resumable(path):
         return frozenset(read_json(path)["stop_states"])
     models_path = str((context.out / "models.json").resolve())
     tasks = [(schedule, world_config, models_path, params, s, params.fixed_order)
