@@ -24,7 +24,12 @@ class RobotError(ControlBasisError):
 
 
 class PluginError(ControlBasisError):
-    """A plugin failed to load, registered a bad hook, or raised inside a hook."""
+    """A plugin failed to load, registered a bad hook, or raised inside a hook. ``module``
+    names the plugin module that could not be imported, if that was the failure."""
+
+    def __init__(self, message: str, module: str | None = None):
+        super().__init__(message)
+        self.module = module
 
 
 class SensorError(ControlBasisError):

@@ -69,7 +69,13 @@ class Kernel:
     @classmethod
     def for_schedule(cls, schedule: Schedule, **kwargs: Any) -> "Kernel":
         """A kernel with the built-ins, entry points and the modules *schedule* names."""
-        return cls(tuple(kwargs.pop("plugins", ())) + tuple(schedule.plugins), **kwargs)
+        try:
+            return cls(tuple(kwargs.pop("plugins", ())) + tuple(schedule.plugins), **kwargs)
+        except PluginError as exc:
+            if exc.module in schedule.plugins:
+                where = f"{source_of(schedule)}: plugins[{schedule.plugins.index(exc.module)}]"
+                raise PluginError(f"{where}: {exc}", module=exc.module) from None
+            raise
 
     # --- contributions -----------------------------------------------------------------
 
@@ -105,6 +111,7 @@ class Kernel:
                 if resource.type not in known:
                     raise RobotError(
                         unknown_name(f"{kind} type", resource.type, known, where=f"{robot.source}: {kind}s[{i}].type")
+                        + " (plugins declare resource types: `controlbasis -p MODULE ...` loads one)"
                     )
         return robot
 

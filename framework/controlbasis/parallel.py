@@ -25,6 +25,7 @@ import json
 import multiprocessing
 import os
 import shutil
+import signal
 import socket
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures.process import BrokenProcessPool
@@ -111,6 +112,13 @@ def _enter_worker() -> None:
     _in_worker = True
 
 
+def _enter_pool_worker() -> None:
+    # Ctrl-C reaches the whole process group: the parent alone handles it (it ends the
+    # workers), so that no worker dies mid-message and leaves the pool hanging.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _enter_worker()
+
+
 def _call_in_worker(function: Callable[[T], R], item: T) -> R:
     _enter_worker()
     return function(item)
@@ -131,7 +139,7 @@ def _local_map(function, items: Sequence, config: ExecutorConfig, on_result) -> 
     workers = min(config.workers, len(items), available_cpus())
     out: list[Any] = [None] * len(items)
     with concurrent.futures.ProcessPoolExecutor(
-        max_workers=workers, mp_context=multiprocessing.get_context(method), initializer=_enter_worker
+        max_workers=workers, mp_context=multiprocessing.get_context(method), initializer=_enter_pool_worker
     ) as pool:
         futures = {pool.submit(function, item): i for i, item in enumerate(items)}
         try:
@@ -146,6 +154,12 @@ def _local_map(function, items: Sequence, config: ExecutorConfig, on_result) -> 
                 f"a worker process died while running {function.__name__} (crash or out of memory); "
                 "run with --workers 1 to see where"
             ) from exc
+        except KeyboardInterrupt:  # the running tasks are lost either way: end them now
+            processes = list((pool._processes or {}).values())
+            pool.shutdown(wait=False, cancel_futures=True)
+            for process in processes:
+                process.terminate()
+            raise
         except BaseException:
             pool.shutdown(cancel_futures=True)  # don't start the rest; wait for the running ones
             raise

@@ -97,9 +97,12 @@ class PluginManager(pluggy.PluginManager):
             hint = ""
             if isinstance(exc, ModuleNotFoundError) and exc.name == dotted.partition(".")[0]:
                 hint = " (install its distribution, or put the folder that holds it on PYTHONPATH)"
-            raise PluginError(f"cannot import plugin module {dotted!r}: {exc}{hint}") from None
+            raise PluginError(f"cannot import plugin module {dotted!r}: {exc}{hint}", module=dotted) from None
         except Exception as exc:
-            raise PluginError(f"plugin module {dotted!r} raised on import: {type(exc).__name__}: {exc}") from None
+            raise PluginError(f"plugin module {dotted!r} raised on import: {type(exc).__name__}: {exc}",
+                              module=dotted) from None
+        if self.is_registered(module):  # loaded already, by an entry point of another name
+            return module
         self.register(module, dotted)
         return module
 

@@ -7,6 +7,7 @@ import numbers
 import shutil
 import time
 from pathlib import Path
+from typing import Any
 
 from .artifacts import output_dir, read_json, write_json
 from .errors import ControlBasisError, ScheduleError, unknown_name
@@ -34,6 +35,20 @@ def holds_run(out: Path, schedule: Schedule, seed: int) -> bool:
     return path.exists() and _holds(read_json(path), _record(schedule, seed))
 
 
+def _settings(tree: Any, path: str = "") -> dict[str, Any]:
+    """Every setting of a recorded schedule under its key path (``stages[0].until.trials``)."""
+    if isinstance(tree, dict):
+        items = [(f"{path}.{key}" if path else str(key), value) for key, value in tree.items()]
+    elif isinstance(tree, list):
+        items = [(f"{path}[{i}]", value) for i, value in enumerate(tree)]
+    else:
+        return {path: tree}
+    out: dict[str, Any] = {}
+    for key, value in items:
+        out.update(_settings(value, key))
+    return out
+
+
 def claim_run(out: Path, schedule: Schedule, seed: int, *, resume: bool) -> None:
     """Record in *out* the schedule and seed run there. A resumed run must match the record:
     checkpoints of another schedule or seed would be continued into a result of neither.
@@ -53,11 +68,19 @@ def claim_run(out: Path, schedule: Schedule, seed: int, *, resume: bool) -> None
         held = held if isinstance(held, dict) else {}
         name = held["schedule"].get("name") if isinstance(held.get("schedule"), dict) else None
         held_seed = held.get("seed")
-        same_name = (name, held_seed) == (schedule.name, seed)
-        what = "other settings" if same_name else f"schedule {name!r} seed {held_seed!r}"
+        if (name, held_seed) != (schedule.name, seed):
+            raise ControlBasisError(
+                f"{out}: holds a run of schedule {name!r} seed {held_seed!r}, not {schedule.name!r} seed {seed} "
+                f"({source_of(schedule)}); resume it with the same schedule and seed, or run into another --out"
+            )
+        ours, theirs = _settings(content["schedule"]), _settings(held.get("schedule") or {})
+        changed = sorted(k for k in ours.keys() | theirs.keys() if ours.get(k) != theirs.get(k))
+        listed = "; ".join(f"{k}: {theirs.get(k)!r} there, {ours.get(k)!r} in {source_of(schedule)}"
+                           for k in changed[:3]) + (f"; and {len(changed) - 3} more" if len(changed) > 3 else "")
+        listed = listed or f"the record's format {held.get('format')!r}"
         raise ControlBasisError(
-            f"{out}: holds a run of {what}, not {schedule.name!r} seed {seed} ({source_of(schedule)}); "
-            "resume it with the same schedule and seed, or run into another --out"
+            f"{out}: holds a run of {name!r} seed {seed} with other settings ({listed}); resume it with the "
+            "settings it was run with, or run into another --out"
         )
     if held is not None:
         shutil.rmtree(out / CHECKPOINTS, ignore_errors=True)

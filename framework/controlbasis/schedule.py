@@ -280,7 +280,8 @@ def check_against(
                 if learner not in learners:
                     raise ScheduleError(
                         f"{where}: stages[{i}].learners[{j}]: unknown learner {learner!r}"
-                        f"{did_you_mean(learner, learners)}; known: {', '.join(learners) or 'none'}"
+                        f"{did_you_mean(learner, learners)}; experiment {schedule.experiment!r} declares "
+                        f"{', '.join(repr(n) for n in learners) or 'none'} (ExperimentSpec.learners)"
                     )
     events = [s.end_event for s in schedule.stages if s.end_event]
     dup = sorted({e for e in events if events.count(e) > 1})

@@ -59,3 +59,15 @@ def test_visual_families_and_magillas_controller_are_checked(tmp_path):
     check(tmp_path, "magilla_reach_grasp")
     with pytest.raises(ScheduleError, match=r"parameters.grasp_controller: unknown controller 'grasp\(T,3\)'"):
         check(tmp_path, "magilla_reach_grasp", 'grasp_controller = "grasp(T,1,2)"', 'grasp_controller = "grasp(T,3)"')
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ("checkpoint_every = 100", 'checkpoint_every = "100"', r"parameters: checkpoint_every: expected a number \(got '100'\)"),
+    ("checkpoint_every = 100", "checkpoint_every = 100.5", r"checkpoint_every: expected an integer"),
+    ("decide_on_pattern = false", "decide_on_pattern = 0", r"decide_on_pattern: expected true or false \(got 0\)"),
+    ("beta = 0.75", 'beta = "0.75"', r"parameters: beta: expected a number"),
+])
+def test_parameter_tables_take_numbers_and_booleans_as_written(tmp_path, old, new, message):
+    with pytest.raises(ScheduleError, match=message):
+        check(tmp_path, "haptic_grasp", old, new)
+    check(tmp_path, "haptic_grasp", "beta = 0.75", "beta = 1")  # an integer is a float

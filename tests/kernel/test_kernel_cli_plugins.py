@@ -94,3 +94,13 @@ def test_releasing_an_effector_that_is_not_engaged_says_so():
 def test_dash_p_with_an_equals_sign_names_the_module(greeter, capsys):
     assert main([f"-p={greeter}", "bench", "hello"]) == 0
     assert main([f"--plugin={greeter}", "bench", "hello"]) == 0
+
+
+def test_a_module_named_again_after_its_entry_point_loaded_it_is_not_registered_twice(greeter):
+    import importlib
+
+    module = importlib.import_module(greeter)
+    manager = create_plugin_manager(builtins=(), entry_points=False)
+    manager.register(module, "greeter")  # as an entry point named 'greeter' would
+    assert manager.import_plugin(greeter) is module
+    assert [name for name, _ in manager.list_name_plugin()] == ["greeter"]

@@ -90,6 +90,9 @@ def test_a_killed_run_continues_from_its_checkpoint(guide, monkeypatch):
     monkeypatch.setattr(module, "trial", trial)
     assert module.main(schedule, str(guide / "killed")) == expected
     assert module.main(schedule, str(guide / "killed")) == expected  # a finished run reports the same again
+    (guide / "seed5.toml").write_text((guide / "grasping.toml").read_text().replace("\n", "\nseed = 5\n", 1))
+    with pytest.raises(SystemExit, match=r"qtable.json: holds another run than \['myhand_grasping', 5\]"):
+        module.main(str(guide / "seed5.toml"), str(guide / "killed"))  # another run's checkpoint is not its own
     assert (guide / "killed" / "qtable.json").read_bytes() == (guide / "whole" / "qtable.json").read_bytes()
 
 

@@ -184,6 +184,12 @@ def test_third_party_distribution_appears_in_plugins(tmp_path):
     basis = subprocess.run(cli + ["basis", "salisbury"], capture_output=True, text=True, env=env, cwd=tmp_path)
     assert basis.returncode == 0, basis.stderr
     assert "poke(T)" in basis.stdout and "grasp(T,1,2)" in basis.stdout
+    # Named again, by a schedule and by -p, the installed module is the plugin already loaded.
+    schedule = tmp_path / "poke.toml"
+    schedule.write_text('name = "poke"\nrobot = "salisbury"\nplugins = ["cb_demo_plugin"]\n')
+    for args in (["check", str(schedule)], ["-p", "cb_demo_plugin", "basis", "salisbury"]):
+        again = subprocess.run(cli + args, capture_output=True, text=True, env=env, cwd=tmp_path)
+        assert again.returncode == 0 and "Traceback" not in again.stderr, again.stderr
     env["CONTROLBASIS_DISABLE_PLUGIN_AUTOLOAD"] = "1"
     off = subprocess.run(cli + ["plugins"], capture_output=True, text=True, env=env, cwd=tmp_path)
     assert "demo_poke" not in off.stdout

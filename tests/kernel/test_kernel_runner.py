@@ -46,7 +46,8 @@ def test_a_run_resumes_only_into_a_folder_of_the_same_schedule_and_seed(tmp_path
         go(schedule, out, 2, resume=True)
     changed = load_schedule(write(tmp_path, SCHEDULE.replace("trials = 5", "trials = 6"), "changed.toml"))
     assert not holds_run(out, changed, 1)
-    with pytest.raises(ControlBasisError, match="holds a run of other settings"):
+    with pytest.raises(ControlBasisError, match=r"holds a run of 'toy' seed 1 with other settings "
+                                                r"\(stages\[0\]\.until\.trials: 5 there, 6 in .*changed.toml\)"):
         go(changed, out, 1, resume=True)
     assert json.loads((out / "steps.json").read_text()) == 2  # refused before the experiment ran
 

@@ -88,3 +88,44 @@ def test_ray_executor_without_ray_is_a_clean_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
     with pytest.raises(ControlBasisError, match=r"pip install -e '\.\[distributed\]'"):
         map_tasks(draw, range(3), ExecutorConfig("ray", 2))
+
+
+CTRL_C_PROGRAM = """
+import sys, time
+from controlbasis.parallel import ExecutorConfig, map_tasks
+
+def slow(item):
+    time.sleep(60)
+    return item
+
+if __name__ == "__main__":
+    print("started", flush=True)
+    try:
+        map_tasks(slow, list(range(8)), ExecutorConfig("local", 2))
+    except KeyboardInterrupt:
+        print("interrupted", flush=True)
+        sys.exit(130)
+"""
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="process groups and SIGINT are POSIX")
+def test_ctrl_c_on_a_pool_ends_the_run_at_once(tmp_path):
+    """Ctrl-C reaches the whole process group; the parent ends the workers and leaves, where
+    it used to hang now and then on a pool whose workers died mid-message."""
+    import signal
+    import subprocess
+
+    (tmp_path / "ctrl_c.py").write_text(CTRL_C_PROGRAM)
+    process = subprocess.Popen([sys.executable, str(tmp_path / "ctrl_c.py")], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, start_new_session=True)
+    assert process.stdout.readline().strip() == "started"
+    time.sleep(1.5)  # the workers are sleeping in their first tasks
+    started = time.perf_counter()
+    os.killpg(process.pid, signal.SIGINT)
+    try:
+        out, err = process.communicate(timeout=20)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+    assert process.returncode == 130 and "interrupted" in out, err
+    assert time.perf_counter() - started < 10

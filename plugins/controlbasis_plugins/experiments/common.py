@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from ..grasp.controller import ControllerParams
 from ..grasp.mu0 import grasp_score
@@ -13,7 +13,22 @@ from .trials import WorldConfig
 
 
 class _Strict(BaseModel):
+    """A parameter table: no unknown keys, and numbers and booleans as the file's own types
+    (``"50"`` is not 50, nor ``1`` true; an integer may stand for a float)."""
+
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_coercion(cls, value, info):
+        expected = cls.model_fields[info.field_name].annotation
+        if expected is bool and not isinstance(value, bool):
+            raise ValueError("expected true or false")
+        if expected in (int, float) and isinstance(value, (str, bool)):
+            raise ValueError("expected a number")
+        if expected is int and isinstance(value, float):
+            raise ValueError("expected an integer")
+        return value
 
 
 class ControlModel(_Strict):
