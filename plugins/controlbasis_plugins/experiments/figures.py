@@ -155,3 +155,47 @@ def policy_comparison(path: Path, fractions: Mapping[str, Mapping[str, float]], 
     if title:
         ax.set_title(title, fontsize=10)
     return save(figure, path)
+
+
+def integer_counts(ax) -> None:
+    """Integer ticks only on *ax*'s y axis (it counts trials or test cases)."""
+    from matplotlib.ticker import MaxNLocator
+
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+
+
+def histogram_legend(figure, bars: str, line: str) -> None:
+    """A legend below the panels for the grey histogram bars (*bars*) and the red dashed
+    threshold line (*line*); lay the figure out with ``save(..., rect=(0, 0.07, 1, 1))``
+    (or a larger bottom margin) so that it does not cover the panels."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = [Patch(facecolor="0.45", edgecolor="black", label=bars),
+               Line2D([], [], color="tab:red", ls="--", lw=1, label=line)]
+    figure.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+
+
+def labelled_score_histograms(path: Path, panels: Mapping[str, Sequence[float]], title: str) -> Path:
+    """:func:`score_histograms` for a reader of the figure alone: integer trial counts, a
+    legend for the bars and the dashed pass score 0.7, and *title* (say what is plotted and
+    over how many trials) above the panels."""
+    figure, axes = new_figure(3.2 * len(panels), 3.4, ncols=len(panels))
+    bins = np.linspace(0.0, 1.0, 11)
+    for ax, (label, scores) in zip(axes[0], panels.items()):
+        scores = np.asarray(scores, float)
+        ax.set_xlabel("grasp score 1 - mu0 (0 to 1)")
+        ax.set_xlim(0, 1)
+        if not len(scores):
+            ax.set_title(f"{label}\n(n=0)", fontsize=9)
+            no_data(ax)
+            continue
+        ax.hist(scores, bins=bins, color="0.45", edgecolor="black")
+        ax.axvline(0.7, color="tab:red", ls="--", lw=1)
+        integer_counts(ax)
+        ax.tick_params(labelsize=8)
+        ax.set_title(f"{label}\n{np.mean(scores > 0.7):.0%} above 0.7 (n={len(scores)})", fontsize=9)
+    axes[0][0].set_ylabel("trials")
+    histogram_legend(figure, "trials per score bin of 0.1", "pass score 0.7")
+    figure.suptitle(title, fontsize=10)
+    return save(figure, path, rect=(0, 0.08, 1, 1))

@@ -341,8 +341,9 @@ def summarise(context, data, cv, trained, learner, trial_setups, recommendations
     figures = context.out / "figures"
     fig15_orientation_errors(figures / "fig15_orientation_errors.png", cv, test_fams)
     fig13_mixtures(figures / "fig13_mixtures.png", learner, params.figure_features)
-    fig16_grasping(figures / "fig16_scores.png", results, families, "score", conditions)
-    fig16_grasping(figures / "fig16_probes.png", results, families, "probes", conditions)
+    fallbacks = grasping["visual"]["fallbacks"]
+    fig16_grasping(figures / "fig16_scores.png", results, families, "score", conditions, fallbacks)
+    fig16_grasping(figures / "fig16_probes.png", results, families, "probes", conditions, fallbacks)
 
     labels = data.labels
     return {
@@ -394,26 +395,65 @@ def _error_stats(errors: Sequence[float]) -> dict:
 
 # --- figures -----------------------------------------------------------------------------------
 
+CONDITION_NAMES = {"native_two": "two-fingered native", "native_three": "three-fingered native",
+                   "visual": "vision-recommended", "oracle": "each object's own best labelled grasp"}
+
+
+def _readable(family: str, count: int = 2) -> str:
+    """``rectangular_prism`` -> ``rectangular prisms`` (``rectangular prism`` if *count* is 1)."""
+    return family.replace("_", " ") + ("" if count == 1 else "s")
+
+
+def _caption(figure, *lines: str, fontsize: float = 9) -> None:
+    """*lines* as the figure's title, each wrapped to the figure's width."""
+    import textwrap
+
+    width = max(40, int(figure.get_figwidth() * 72 / (0.55 * fontsize)))
+    figure.suptitle("\n".join(textwrap.fill(line, width) for line in lines), fontsize=fontsize)
+
+
+def _legend_margin(figure, inches: float = 0.4) -> tuple[float, float, float, float]:
+    """``save``'s rect leaving *inches* at the bottom for a figure legend."""
+    return (0, min(0.3, inches / figure.get_figheight()), 1, 1)
+
 
 def fig15_orientation_errors(path: Path, cv: dict, test_fams: list[list[str]]) -> Path:
     """Histograms of the test errors (degrees, modulo symmetry), one panel per fold and
-    family (the paper's Fig. 15)."""
+    family (the paper's Fig. 15); the dashed line is 15 degrees (``frac_within_15deg``)."""
+    from .figures import histogram_legend, integer_counts, no_data
+
     fams = sorted({f for fold in test_fams for f in fold})
-    figure, axes = new_figure(3.0 * len(cv["folds"]), 2.6 * max(1, len(fams)),
-                              ncols=len(cv["folds"]), nrows=max(1, len(fams)))
+    folds, rows = len(cv["folds"]), max(1, len(fams))
+    figure, axes = new_figure(3.2 * folds, 2.6 * rows + 0.6, ncols=folds, nrows=rows)
     bins = np.arange(0.0, 181.0, 7.5)
     for col, (fold, fold_fams) in enumerate(zip(cv["folds"], test_fams)):
         for row, family in enumerate(fams):
             ax = axes[row][col]
             errors = np.array([e for e, f in zip(fold["errors_deg"], fold_fams) if f == family])
+            ax.set_xlabel("|error| (deg, modulo symmetry)", fontsize=8)
+            ax.set_xlim(0, 180)
+            if not len(errors):
+                ax.set_title(f"fold {col + 1}, {_readable(family)} (n=0)", fontsize=8)
+                no_data(ax, "no test cases")
+                continue
             ax.hist(errors, bins=bins, color="0.45", edgecolor="black")
             ax.axvline(15.0, color="tab:red", ls="--", lw=1)
-            within = float(np.mean(errors <= 15.0)) if len(errors) else float("nan")
-            ax.set_title(f"fold {col + 1}, {family}\n{within:.0%} within 15 deg (n={len(errors)})", fontsize=8)
-            ax.set_xlabel("|error| (deg, modulo symmetry)", fontsize=8)
-    axes[0][0].set_ylabel("test cases")
-    figure.suptitle("Hand-orientation prediction, 2-fold cross-validation", fontsize=10)
-    return save(figure, path)
+            integer_counts(ax)
+            ax.set_title(f"fold {col + 1}, {_readable(family)} (n={len(errors)})\nmedian "
+                         f"{np.median(errors):.0f} deg, {np.mean(errors <= 15.0):.0%} within 15 deg", fontsize=8)
+    for row in range(rows):
+        axes[row][0].set_ylabel("test cases")
+    n = sum(len(fold_fams) for fold_fams in test_fams)
+    trained = ", ".join(str(fold["n_train"]) for fold in cv["folds"] if "n_train" in fold)
+    _caption(figure, f"Hand-orientation prediction error on {n} held-out test cases, {folds}-fold cross-validation",
+             f"(each fold's learner is trained on the other folds{f': {trained} cases' if trained else ''}; "
+             "a missing recommendation counts as 180/order deg)")
+    if not fams:
+        axes[0][0].set_title("no test case of finite symmetry", fontsize=8)
+        no_data(axes[0][0], "no test cases")
+    else:
+        histogram_legend(figure, "test cases per 7.5 deg bin", "15 deg (within it: a correct prediction)")
+    return save(figure, path, rect=_legend_margin(figure))
 
 
 def fig13_mixtures(path: Path, learner, per_type: int) -> Path:
@@ -421,14 +461,17 @@ def fig13_mixtures(path: Path, learner, per_type: int) -> Path:
     data points ``(theta_f, theta_h)`` on the torus, unrolled; bottom, the offsets
     ``theta_h - theta_f`` on the unit circle and the fitted von Mises mixture, its density
     drawn as the distance of the curve from the circle (mode used for prediction marked)."""
+    from matplotlib.lines import Line2D
+
     from ..vision.vonmises import wrap_angle
+    from .figures import no_data
 
     chosen = []
     for g in GRASP_CONTROLLERS:
         models = [(fid, m) for fid, m in learner.sets[g].items() if m.mixture is not None]
         models.sort(key=lambda item: (-item[1].ksd, -item[1].n_correct))
         chosen += [(g, fid, m) for fid, m in models[:per_type]]
-    figure, axes = new_figure(3.0 * max(1, len(chosen)), 6.0, ncols=max(1, len(chosen)), nrows=2)
+    figure, axes = new_figure(3.2 * max(1, len(chosen)), 7.4, ncols=max(1, len(chosen)), nrows=2)
     circle = np.linspace(-math.pi, math.pi, 361)
     for col, (g, fid, model) in enumerate(chosen):
         rows = [j for j, case in enumerate(learner.cases) if case.grasp_type == g and model.presence[j] > 0]
@@ -441,9 +484,11 @@ def fig13_mixtures(path: Path, learner, per_type: int) -> Path:
         top, bottom = axes[0][col], axes[1][col]
         top.scatter(np.degrees(theta_f), np.degrees(wrap_angle(hand)), s=10, color="0.2")
         top.set_xlim(-180, 180), top.set_ylim(-180, 180)
-        top.set_xlabel("feature orientation (deg)", fontsize=8)
-        top.set_title(f"{g}-fingered, feature {fid} (order {model.feature.order})\nKSD {model.ksd:.2f}, "
-                      f"{len(rows)} points", fontsize=8)
+        top.set_xticks([-180, -90, 0, 90, 180]), top.set_yticks([-180, -90, 0, 90, 180])
+        top.set_xlabel("feature orientation theta_f (deg, image)", fontsize=8)
+        top.set_ylabel("hand orientation theta_h (deg, image)", fontsize=8)
+        top.set_title(f"{g}-fingered grasp, feature {fid} (order {model.feature.order})\nKSD {model.ksd:.2f}, "
+                      f"present in {len(rows)} {g}-fingered cases", fontsize=8)
         density = model.mixture.density(circle)
         radius = 1.0 + density / max(float(density.max()), 1e-12)
         bottom.plot(np.cos(circle), np.sin(circle), color="0.6", lw=0.8)
@@ -453,34 +498,80 @@ def fig13_mixtures(path: Path, learner, per_type: int) -> Path:
         bottom.set_aspect("equal")
         bottom.set_xlim(-2.2, 2.2), bottom.set_ylim(-2.2, 2.2)
         bottom.set_xticks([]), bottom.set_yticks([])
-        bottom.set_title(f"K = {model.mixture.n_components}, offset {math.degrees(model.offset):.0f} deg", fontsize=8)
+        bottom.set_xlabel("offset theta_h - theta_f (angle; 0 deg to the right)", fontsize=8)
+        bottom.set_title(f"{model.mixture.n_components}-component von Mises mixture\n"
+                         f"prediction offset {math.degrees(model.offset):.0f} deg", fontsize=8)
+    n_cases = len(learner.cases)
     if chosen:
-        axes[0][0].set_ylabel("hand orientation (deg, image)", fontsize=8)
+        _caption(figure, f"The features of largest KSD, at most {per_type} per grasp type ({len(chosen)} drawn), of "
+                         f"the learner trained on all {n_cases} labelled cases",
+                 "(KSD: Kolmogorov-Smirnov distance between the feature's presence in correct and in wrong "
+                 "predictions)")
+        handles = [
+            Line2D([], [], color="black", marker="o", ms=4, lw=0, label="a labelled case where the feature is present"),
+            Line2D([], [], color="0.6", lw=0.8, label="unit circle (zero density)"),
+            Line2D([], [], color="tab:blue", lw=1.3, label="mixture density of the offset (distance from the circle)"),
+            Line2D([], [], color="tab:red", lw=1, label="offset used for prediction (mean of its mode)"),
+        ]
+        figure.legend(handles=handles, loc="lower center", ncol=2, fontsize=8, frameon=False)
     else:
-        axes[0][0].set_title("no fitted feature")
-    return save(figure, path)
+        _caption(figure, f"No feature of the learner ({n_cases} labelled cases) has a fitted mixture")
+        for ax in axes[:, 0]:
+            no_data(ax, "no fitted feature")
+    return save(figure, path, rect=_legend_margin(figure, 0.55 if chosen else 0.0))
 
 
 def fig16_grasping(path: Path, results: list[dict], families: list[str], field: str,
-                   conditions: Sequence[str] = CONDITIONS) -> Path:
+                   conditions: Sequence[str] = CONDITIONS, fallbacks: int | None = None) -> Path:
     """Histograms of scores or probe counts: rows are families, columns the *conditions*
-    (the paper's Fig. 16)."""
+    (the paper's Fig. 16); the dashed line is the pass score 0.7 or 20 probes (a long trial).
+    *fallbacks*, if given, is how many vision-recommended grasps had no recommendation."""
+    from .figures import histogram_legend, integer_counts, no_data
+
     fams = list(dict.fromkeys(families))
-    figure, axes = new_figure(3.0 * len(conditions), 2.6 * max(1, len(fams)),
+    figure, axes = new_figure(3.2 * len(conditions), 2.6 * max(1, len(fams)) + 0.7,
                               ncols=len(conditions), nrows=max(1, len(fams)))
-    bins = np.linspace(0.0, 1.0, 11) if field == "score" else np.arange(0, 52, 2)
+    if field == "score":
+        bins = np.linspace(0.0, 1.0, 11)
+    else:  # bins of 2 probes up to the longest trial (at least 50), the same in every panel
+        longest = max((r[name][field] for r in results for name in conditions), default=0)
+        bins = np.arange(0, 2 * math.ceil(max(50, longest) / 2) + 2, 2)
     for row, family in enumerate(fams):
         for col, name in enumerate(conditions):
             ax = axes[row][col]
             values = np.array([r[name][field] for r, f in zip(results, families) if f == family], float)
+            ax.set_xlabel("grasp score 1 - mu0 (0 to 1)" if field == "score" else "probes to the end of the trial",
+                          fontsize=8)
+            ax.set_xlim(bins[0], bins[-1])
+            head = f"{CONDITION_NAMES.get(name, name)}\n{_readable(family)} (n={len(values)})"
+            if not len(values):
+                ax.set_title(head, fontsize=8)
+                no_data(ax)
+                continue
             ax.hist(values, bins=bins, color="0.45", edgecolor="black")
+            integer_counts(ax)
+            ax.tick_params(labelsize=8)
             if field == "score":
                 ax.axvline(0.7, color="tab:red", ls="--", lw=1)
-                note = f"{np.mean(values > 0.7):.0%} above 0.7" if len(values) else ""
+                note = f"{np.mean(values > 0.7):.0%} above 0.7"
             else:
                 ax.axvline(20, color="tab:red", ls="--", lw=1)
-                note = f"median {np.median(values):.0f}, {np.mean(values > 20):.0%} > 20" if len(values) else ""
-            ax.set_title(f"{name}\n{family}: {note}", fontsize=8)
-            ax.set_xlabel("score 1 - mu0" if field == "score" else "probes", fontsize=8)
-    axes[0][0].set_ylabel("trials")
-    return save(figure, path)
+                note = f"median {np.median(values):.0f}, {np.mean(values > 20):.0%} over 20"
+            ax.set_title(f"{head}: {note}", fontsize=8)
+    for row in range(max(1, len(fams))):
+        axes[row][0].set_ylabel("trials")
+    counts = ", ".join(f"{families.count(f)} {_readable(f, families.count(f))}" for f in fams)
+    what = "Grasp scores" if field == "score" else "Probe counts"
+    fallback = (f"; {fallbacks} of them had no recommendation and fell back to grasp(T,1) at the random orientation"
+                if fallbacks and "visual" in conditions else "")
+    _caption(figure, f"{what} of {len(results)} fresh test objects ({counts or 'none'}), each grasped under every "
+                     "condition", "(native: from a random hand orientation; vision-recommended: the controller and "
+                     f"orientation the learner picks from the object's image{fallback})")
+    if fams:
+        if field == "score":
+            histogram_legend(figure, "trials per score bin of 0.1", "pass score 0.7")
+        else:
+            histogram_legend(figure, "trials per bin of 2 probes", "20 probes (longer: a long trial)")
+    else:
+        no_data(axes[0][0])
+    return save(figure, path, rect=_legend_margin(figure))
