@@ -338,7 +338,7 @@ def add_command(subparsers) -> None:
     p = subparsers.add_parser("reproduce", help="run the paper's experiments and write DIR/report.md")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--quick", action="store_true", help="reduced trial counts, a smoke test not comparable with the paper "
-                                                      "(about 75 s with --workers 2)")
+                                                      "(about a minute with --workers 2 on an idle machine)")
     p.add_argument("--seed", type=seed_argument, default=0, help="seed of every part (default 0)")
     add_executor_arguments(p)
     p.add_argument("--resume", action="store_true", help="reuse the parts already finished in --out")
