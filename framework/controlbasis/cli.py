@@ -231,7 +231,11 @@ def main(argv: Sequence[str] | None = None, plugins: Sequence = ()) -> int:
         if names := _leading_plugins(argv):
             os.environ[PLUGINS_ENV] = ",".join(env_plugins() + names)
         parser = build_parser(plugins)
-        args = parser.parse_args(argv)
+        args, unknown = parser.parse_known_args(argv)
+        if unknown:
+            if any(t in ("-p", "--plugin") or t.startswith(("-p", "--plugin=")) for t in unknown):
+                parser.error("-p MODULE goes before the command: controlbasis -p MODULE COMMAND ...")
+            parser.error(f"unrecognized arguments: {' '.join(unknown)}")
         return args.func(args)
     except ControlBasisError as exc:
         print(f"controlbasis: error: {exc}", file=sys.stderr)

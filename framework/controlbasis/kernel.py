@@ -17,6 +17,7 @@ only when a world, a solver or a filter bank is actually built.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 from types import ModuleType
 from typing import Any
 
@@ -152,7 +153,9 @@ class Kernel:
         try:
             robot = self.robot(schedule.robot)
         except RobotError as exc:
-            raise ScheduleError(f"{source_of(schedule)}: robot: {exc}") from None
+            beside = Path(source_of(schedule)).parent / schedule.robot / "robot.toml"
+            hint = f" (one is beside the schedule: robot = './{schedule.robot}')" if beside.is_file() else ""
+            raise ScheduleError(f"{source_of(schedule)}: robot: {exc}{hint}") from None
         basis = self.basis(robot)
         spec = self._experiment(schedule)
         if spec is not None:

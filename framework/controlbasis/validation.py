@@ -81,6 +81,11 @@ def describe_validation_error(source: str, exc: pydantic.ValidationError,
             message += f" (use [[{key}]] tables, not [{key}])"
     elif kind in _TABLE_TYPES:
         message = "expected a table"
+    elif kind in ("too_short", "too_long"):
+        ctx = first.get("ctx") or {}
+        bound = ctx.get("min_length") if kind == "too_short" else ctx.get("max_length")
+        message = f"expected {'at least' if kind == 'too_short' else 'at most'} {bound} entries"
+        shown = True
     elif kind in ("union_tag_not_found", "union_tag_invalid"):
         ctx = first.get("ctx") or {}
         discriminator = str(ctx.get("discriminator", "kind")).strip("'\"")
@@ -98,7 +103,7 @@ def describe_validation_error(source: str, exc: pydantic.ValidationError,
             loc += (discriminator,)
             message = f"unknown {noun}{discriminator} {tag!r}{did_you_mean(str(tag), tags)}"
             message += f"; known: {listed}" if tags else ""
-    if isinstance(value, (dict, list, tuple)):
+    if isinstance(value, dict) or (isinstance(value, (list, tuple)) and kind not in ("too_short", "too_long")):
         shown = False
     shown_value = f" (got {value!r})" if shown else ""
     more = f" [and {len(errors) - 1} more error(s)]" if len(errors) > 1 else ""

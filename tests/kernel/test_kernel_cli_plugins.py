@@ -8,7 +8,7 @@ import pytest
 
 from controlbasis import hookimpl
 from controlbasis.cli import main
-from controlbasis.errors import PluginError, SupervisorError
+from controlbasis.errors import PluginError, ScheduleError, SupervisorError
 from controlbasis.kernel import Kernel
 from controlbasis.plugins import PLUGINS_ENV, create_plugin_manager, describe
 from controlbasis.schedule import load_schedule
@@ -104,3 +104,20 @@ def test_a_module_named_again_after_its_entry_point_loaded_it_is_not_registered_
     manager.register(module, "greeter")  # as an entry point named 'greeter' would
     assert manager.import_plugin(greeter) is module
     assert [name for name, _ in manager.list_name_plugin()] == ["greeter"]
+
+
+def test_dash_p_after_the_command_says_where_it_goes(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["basis", "salisbury", "-p", "some_module"])
+    assert exit_.value.code == 2
+    assert "-p MODULE goes before the command" in capsys.readouterr().err
+
+
+def test_a_robot_name_that_is_a_folder_beside_the_schedule_gets_a_hint(tmp_path):
+    robots = Path(__file__).parents[2] / "robots"
+    (tmp_path / "myhand").mkdir()
+    (tmp_path / "myhand" / "robot.toml").write_text((robots / "salisbury" / "robot.toml").read_text())
+    (tmp_path / "s.toml").write_text('name = "s"\nrobot = "myhand"\n')
+    schedule = load_schedule(tmp_path / "s.toml")
+    with pytest.raises(ScheduleError, match=r"unknown robot 'myhand'.*\(one is beside the schedule: robot = './myhand'\)"):
+        Kernel.for_schedule(schedule).check(schedule)

@@ -242,3 +242,12 @@ def test_min_engaged_for_release_above_the_number_of_fingers_is_refused(tmp_path
         check(schedule_file(tmp_path, hand, PLUGINS + rule.format(4)))
     check(schedule_file(tmp_path, hand, PLUGINS + rule.format(3)))  # all three: fine
 
+
+
+def test_a_list_too_short_says_how_long_it_must_be(tmp_path):
+    path = tmp_path / "ft.toml"
+    path.write_text('name = "ft"\nrobot = "salisbury"\n[[rules]]\nkind = "forbid_together"\n'
+                    'controllers = ["grasp(T,1)"]\n')
+    with pytest.raises(ScheduleError, match=r"ft.toml: rules\[0\]\.controllers: expected at least 2 entries "
+                                            r"\(got \['grasp\(T,1\)'\]\)$"):
+        load_schedule(path)
