@@ -309,3 +309,17 @@ def test_type_neighbours_must_be_a_non_negative_integer(bad):
     with pytest.raises(ModelError, match="type_neighbours must be an integer >= 0"):
         LearnerParams(type_neighbours=bad)
     assert LearnerParams.from_json(LearnerParams(type_neighbours=7).to_json()).type_neighbours == 7
+
+
+def test_an_image_without_salient_points_gets_no_recommendation_not_an_error():
+    rng = np.random.default_rng(1)
+    learner = VisualContextLearner(np.random.default_rng(2))
+    case = synthetic_case("triangle", rng)
+    learner.learn(case)
+    learner.learn(case)
+    blank = np.zeros_like(case.image)
+    blank[0, 0] = 255  # an edge, but outside the border
+    assert learner.recommend(case.image) is not None
+    assert learner.recommend(blank) is None and learner.recommend_for(blank, "three") is None
+    with pytest.raises(VisionError, match="no salient points"):
+        learner.learn(Case(blank, 0.0, "three", {"three": 0.1}, 3))  # an experience needs something to learn from

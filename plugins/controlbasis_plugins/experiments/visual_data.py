@@ -139,13 +139,15 @@ class DataSettings:
         # "any" triangles are what every data set was before the option: their key stays.
         exclude = {"cache_dir"} | ({"triangles"} if self.data.triangles == "any" else set())
         data = self.data.model_dump(mode="json", exclude=exclude)
+        # The families' order is the cases' order (folds, training passes): a key of its own.
+        data["objects"] = [[family, count] for family, count in self.data.objects.items()]
         return {
             "version": DATA_VERSION,
             "seed": self.seed,
             "data": data,
             "camera": self.camera.model_dump(mode="json"),
             "world": {"robot": self.world.robot, "position_noise": self.world.position_noise,
-                      "normal_noise": self.world.normal_noise},
+                      "normal_noise": self.world.normal_noise, "robot_files": _robot_digest(self.world.robot)},
             "control": {k: float(v) for k, v in vars(self.control).items()},
             "controller_algorithm": CONTROLLER_ALGORITHM,
             "beta": float(self.beta),
@@ -155,6 +157,17 @@ class DataSettings:
     def cache_folder(self) -> Path:
         root = self.data.cache_dir or os.environ.get("CONTROLBASIS_CACHE") or "~/.cache/controlbasis/visual"
         return Path(root).expanduser() / f"visual-{self.key()}"
+
+
+def _robot_digest(robot: str) -> str:
+    """A digest of the robot's ``robot.toml`` and URDF: the world the labels were grasped in."""
+    from controlbasis.robot import load_robot
+
+    loaded = load_robot(robot)
+    digest = hashlib.sha256(Path(loaded.source).read_bytes())
+    if loaded.urdf_path is not None:
+        digest.update(loaded.urdf_path.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 @dataclass(frozen=True, eq=False)

@@ -44,6 +44,10 @@ PRIMITIVE_KINDS: tuple[str, ...] = ("edgel", "texel")
 _CHANNELS_PER_SCALE = {"edgel": 2, "texel": 9}
 
 
+class NoSalientPoints(VisionError):
+    """An image without edges inside the border: nothing to measure a feature at."""
+
+
 def _wrap(theta: float) -> float:
     return (theta + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -383,7 +387,7 @@ def measure_image(
         edge_scale = min(1, bank.n_scales - 1)
     points = salient_points(responses[edge_scale, 0], responses[edge_scale, 1], n_salient, border)
     if len(points) == 0:
-        raise VisionError("image has no salient points (no edges inside the border)")
+        raise NoSalientPoints("image has no salient points (no edges inside the border)")
     s, c, h, w = responses.shape
     point_responses = (
         responses.reshape(s * c, h * w)[:, points[:, 1] * w + points[:, 0]]

@@ -28,7 +28,15 @@ import numpy as np
 
 from controlbasis.errors import ModelError, VisionError
 
-from .features import Feature, ImageResponses, evaluate_all, expand, measure_image, random_primitive
+from .features import (
+    Feature,
+    ImageResponses,
+    NoSalientPoints,
+    evaluate_all,
+    expand,
+    measure_image,
+    random_primitive,
+)
 from .filters import FilterBank, validate_image
 from .selection import FeatureScore, ks_distance, prediction_mode, select_feature
 from .vonmises import VonMisesMixture, select_mixture, wrap_angle
@@ -222,8 +230,11 @@ class VisualContextLearner:
         """The better of the two grasp types' recommendations (lower expected mu0, estimated
         as ``params.type_neighbours`` says; unknown mu0 counts as worst, ties go to the
         larger KSD), or ``None`` when no feature qualifies in either set (the caller falls
-        back to its native controller)."""
-        responses = self.measure(image)
+        back to its native controller; so does an image without salient points)."""
+        try:
+            responses = self.measure(image)
+        except NoSalientPoints:
+            return None
         evaluated = {g: self._evaluate(g, responses) for g in GRASP_TYPES}
         options = [r for g in GRASP_TYPES if (r := self._recommend(g, *evaluated[g]))]
         if not options:
@@ -235,8 +246,13 @@ class VisualContextLearner:
         return min(options, key=lambda r: (_mu0_key(r.expected_mu0), -r.ksd))
 
     def recommend_for(self, image: np.ndarray, grasp_type: str) -> Recommendation | None:
-        """The recommendation of one grasp type's feature set, or ``None``."""
-        return self._recommend(grasp_type, *self._evaluate(grasp_type, self.measure(image)))
+        """The recommendation of one grasp type's feature set, or ``None`` (also for an image
+        without salient points)."""
+        try:
+            responses = self.measure(image)
+        except NoSalientPoints:
+            return None
+        return self._recommend(grasp_type, *self._evaluate(grasp_type, responses))
 
     # -- learning ------------------------------------------------------------------------
 

@@ -54,8 +54,9 @@ def a1_inverse(r: np.ndarray | float, kappa_max: float = KAPPA_MAX) -> np.ndarra
     """Solve ``A1(kappa) = r`` for kappa >= 0, capped at *kappa_max* (as r -> 1).
 
     A table lookup (monotone interpolation in log kappa) followed by Newton steps with
-    ``A1'(kappa) = 1 - A1/kappa - A1^2``; relative error below 1e-10. Banerjee's closed
-    form is about 5% off and is not used.
+    ``A1'(kappa) = 1 - A1/kappa - A1^2``; relative error below 1e-10 for kappa up to the
+    table's 1e5 (beyond it, for ``kappa_max`` above 1e5, the two steps do not converge).
+    Banerjee's closed form is about 5% off and is not used.
     """
     r = np.clip(np.asarray(r, dtype=np.float64), 0.0, 1.0)
     kappa = np.exp(np.interp(r, _TABLE_A1, _TABLE_LOG_KAPPA))
