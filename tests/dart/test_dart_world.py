@@ -213,3 +213,39 @@ def test_render_uses_the_camera(exact):
     exact.reset(rectangular_prism(0.06, 0.04, 0.06), 0.3)
     image = exact.render(camera_module.Camera())
     assert image.ndim == 2 and np.isfinite(image).all() and image.max() > image.min()
+
+
+def _signed_distance(obj, centre, radius):
+    """A brute-force signed distance of the sphere at *centre* to the solid prism: sampled
+    points of the cross-section's boundary, and the inside test by the edges' cross products."""
+    local = obj.pose[:3, :3].T @ (centre - obj.pose[:3, 3])
+    polygon, half = np.asarray(obj.polygon), obj.height / 2
+    corners = np.roll(polygon, -1, axis=0)
+    inside = all((b - a)[0] * (local[1] - a[1]) - (b - a)[1] * (local[0] - a[0]) > 0 for a, b in zip(polygon, corners))
+    boundary = np.concatenate([a + np.linspace(0, 1, 2001)[:, None] * (b - a) for a, b in zip(polygon, corners)])
+    to_boundary = np.min(np.linalg.norm(boundary - local[:2], axis=1))
+    dz = abs(local[2]) - half
+    if inside and dz <= 0:
+        return -min(to_boundary, -dz) - radius
+    return math.hypot(0.0 if inside else to_boundary, max(dz, 0.0)) - radius
+
+
+def test_a_fingertip_inside_or_overlapping_a_prism_mesh_is_penetrating(exact):
+    """FCL reports a sphere overlapping or inside the (hollow) prism mesh at a positive
+    distance; the world must not take that for clearance, or a contact."""
+    rng = np.random.default_rng(7)
+    penetrating = 0
+    for _ in range(20):
+        obj = sample_object("triangular_prism", rng)
+        exact.reset(obj, float(rng.uniform(-3, 3)))
+        for _ in range(30):
+            centre = obj.centre + np.r_[rng.uniform(-0.08, 0.08, 2), rng.uniform(-0.045, 0.045)]
+            expected = _signed_distance(obj, centre, exact.tip_radius)
+            assert exact._prism_penetration(centre) == pytest.approx(expected, abs=2e-5)
+            distance, _ = exact._nearest(centre)
+            if expected < -1e-5:
+                penetrating += 1
+                assert distance <= 0.0  # touching or penetrating
+            elif expected > 1e-5:
+                assert distance > 0.0
+    assert penetrating > 30

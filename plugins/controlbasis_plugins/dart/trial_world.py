@@ -75,6 +75,21 @@ def isometry(matrix: np.ndarray) -> dart.math.Isometry3:
     return tf
 
 
+_PENETRATION_MARGIN = 1e-7
+"""m: an overlap the mesh's own rounding (vertices to 1e-9 m) cannot explain."""
+
+
+def _prism_edges(obj: ObjectSpec) -> tuple:
+    """A prism's cross-section as half-planes (outward unit normals, offsets) and edges
+    (starts, vectors), object frame, and its half height: for :meth:`_prism_penetration`."""
+    polygon = np.asarray(obj.polygon, float)
+    starts = polygon.tolist()
+    edges = (np.roll(polygon, -1, axis=0) - polygon).tolist()
+    normals = [(ey / math.hypot(ex, ey), -ex / math.hypot(ex, ey)) for ex, ey in edges]  # counter-clockwise
+    offsets = [n0 * sx + n1 * sy for (n0, n1), (sx, sy) in zip(normals, starts)]
+    return normals, offsets, starts, edges, obj.height / 2.0
+
+
 def load_hand_robot(robot_dir: str | Path) -> Robot:
     """The robot folder (or name) *robot_dir*, which must name a URDF."""
     robot = load_robot(robot_dir)
@@ -318,6 +333,7 @@ class TrialWorld(abc.ABC):
             group.addShapeFrame(self._object_frame)
         self._object_rotation = obj.pose[:3, :3].copy()
         self._object_origin = obj.pose[:3, 3].copy()
+        self._prism = _prism_edges(obj) if self._mesh_object else None
         self._object = obj
         self._preshape = preshape
         self._probes = 0
@@ -351,10 +367,33 @@ class TrialWorld(abc.ABC):
         if self._mesh_object:
             # FCL (via DART 6.20) reports mesh-vs-primitive nearest points in the mesh's own
             # frame: the object's point is nearestPoint1, in object coordinates.
-            return distance, self._object_rotation @ res.nearestPoint1 + self._object_origin
+            point = self._object_rotation @ res.nearestPoint1 + self._object_origin
+            # It also reports a sphere that overlaps the mesh, or lies inside it, at a positive
+            # distance (a hollow mesh; often about 1e-323). The prism is convex: ask it.
+            if distance > 0.0:
+                depth = self._prism_penetration(centre)
+                if depth < -_PENETRATION_MARGIN:
+                    return depth, point
+            return distance, point
         p1, p2 = res.nearestPoint1, res.nearestPoint2
         d1, d2 = p1 - centre, p2 - centre
         return distance, (p1 if d1 @ d1 > d2 @ d2 else p2).copy()  # the sphere's own point is r from its centre
+
+    def _prism_penetration(self, centre: np.ndarray) -> float:
+        """The fingertip sphere's signed distance (m) to the prism object: negative by the
+        depth it overlaps, else its clearance (an exact point-to-convex-prism distance)."""
+        normals, offsets, starts, edges, half_height = self._prism
+        x, y, z = self._object_rotation.T @ (centre - self._object_origin)
+        outside = [n0 * x + n1 * y - b for (n0, n1), b in zip(normals, offsets)]
+        dz = abs(z) - half_height
+        worst = max(outside)
+        if worst <= 0.0:  # above, below or inside the cross-section
+            return (max(worst, dz) if dz <= 0.0 else dz) - self.tip_radius
+        d2 = math.inf  # outside the cross-section: the nearest point of its boundary
+        for (sx, sy), (ex, ey) in zip(starts, edges):
+            t = min(1.0, max(0.0, ((x - sx) * ex + (y - sy) * ey) / (ex * ex + ey * ey)))
+            d2 = min(d2, (x - sx - t * ex) ** 2 + (y - sy - t * ey) ** 2)
+        return math.sqrt(d2 + max(dz, 0.0) ** 2) - self.tip_radius
 
     def _blocked(self, finger: str) -> str:
         """Why *finger*, as the skeleton is posed now, collides with the object or another
