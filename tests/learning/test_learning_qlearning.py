@@ -154,10 +154,17 @@ def test_json_round_trip_gives_identical_choices():
         lambda d: d["schedule"].pop("t0"),
         lambda d: d.update(q={"0": {'"left"': "high"}}),
         lambda d: d.update(visits={"0": {'"left"': -1}}),
+        lambda d: d.update(double="false"),  # a string is not a boolean, though bool("false") is True
+        lambda d: d.update(sample_average=1),
+        lambda d: d.update(alpha=True),
+        lambda d: d["schedule"].update(t0=float("inf")),
+        lambda d: d.update(colour="red"),
+        lambda d: d.update(visits={}),  # sample averages: a value without its count restarts at step 1
+        lambda d: d.update(twin_q={"0": {'"left"': 0.5}}),  # a twin table for a learner that is not double
     ],
 )
 def test_malformed_checkpoints_raise_model_error(corrupt):
-    learner = QLearner(0.3, GAMMA, BoltzmannSchedule(0.5))
+    learner = QLearner(0.3, GAMMA, BoltzmannSchedule(0.5), sample_average=True)
     learner.update(0, "left", 0.8, None, [], terminal=True)
     data = learner.to_json()
     corrupt(data)

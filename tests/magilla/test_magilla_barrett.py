@@ -76,3 +76,18 @@ def test_a_missing_or_bad_robot_parameter_is_one_clear_error(tmp_path):
     (robot / "robot.toml").write_text(text.replace("\npress_steps = ", '\npress_steps = "many" #'))
     with pytest.raises(RobotError, match=r"\[parameters\] malformed \(invalid literal for int"):
         BarrettWorld(robot, rng=np.random.default_rng(0))
+
+
+def test_a_sensor_that_reads_no_force_leaves_the_finger_open_and_free(monkeypatch):
+    """The TrialWorld contract: a placement that fails leaves the finger as it was, released."""
+    from controlbasis_plugins.dart.tactile import no_contact
+
+    world = BarrettWorld("barrett_bh8", rng=np.random.default_rng(0))
+    world.reset(rectangular_prism(0.06, 0.04, 0.06), 0.3, "lateral")
+    open_q = world._state["T"].q
+    monkeypatch.setattr(world, "_sense", lambda finger: no_contact(finger))
+    result = world.place("T")["T"]
+    assert result.outcome is ProbeOutcome.UNREACHABLE and "no force" in result.reason
+    state = world._state["T"]
+    assert not state.engaged and state.q == open_q and state.centre is None and state.point is None
+    assert "T" not in world.engaged

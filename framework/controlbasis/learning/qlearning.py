@@ -211,6 +211,8 @@ class QLearner:
         ``G_t = r + gamma ((1 - lambda) max_a Q(s', a) + lambda G_{t+1})`` while the next
         action was greedy, ``r + gamma max_a Q(s', a)`` after an exploratory one (the trace
         is cut). Returns the temporal-difference errors, in order."""
+        if self.double:
+            raise ValueError("Q(lambda) backups are not defined for double Q-learning here: use update()")
         transitions = list(transitions)
         if not transitions or not transitions[-1][5]:
             raise ValueError("an episode's last transition must be terminal")
@@ -278,11 +280,21 @@ class QLearner:
         """Rebuild a learner from :meth:`to_json` output; malformed data raises ModelError."""
         if not isinstance(data, dict) or (data.get("format"), data.get("version")) != (FORMAT, VERSION):
             raise ModelError(f"{where}: not a {FORMAT} checkpoint of version {VERSION}")
+        unknown = sorted(set(data) - _JSON_KEYS)
+        if unknown:
+            raise ModelError(f"{where}: unknown key {unknown[0]!r}")
+        for key in ("sample_average", "double"):
+            if not isinstance(data.get(key, False), bool):
+                raise ModelError(f"{where}: {key!r} must be true or false, got {data[key]!r}")
+        numbers = [data.get(k) for k in ("alpha", "gamma", "initial_q", "step_exponent", "trace_decay")]
+        numbers += list(data["schedule"].values()) if isinstance(data.get("schedule"), dict) else []
+        if not all(v is None or _is(v, float) for v in numbers):
+            raise ModelError(f"{where}: the learning parameters must be finite numbers")
         try:
             schedule = BoltzmannSchedule(**data["schedule"])
             learner = cls(data["alpha"], data["gamma"], schedule, data["initial_q"],
-                          bool(data.get("sample_average", False)), data.get("step_exponent", 1.0),
-                          data.get("trace_decay", 0.0), bool(data.get("double", False)))
+                          data.get("sample_average", False), data.get("step_exponent", 1.0),
+                          data.get("trace_decay", 0.0), data.get("double", False))
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelError(f"{where}: bad parameters: {exc}") from None
         for key, kind in (("q", float), ("twin_q", float), ("visits", int)):
@@ -294,10 +306,22 @@ class QLearner:
                 raise ModelError(
                     f"{where}: {key!r} must map state keys to {{action key: {kind.__name__}}}"
                 )
+        visits = data["visits"]
+        for key in ("q", "twin_q") if learner.sample_average else ():  # steps follow the visits
+            for state, row in data.get(key, {}).items():
+                if any(visits.get(state, {}).get(action, 0) < 1 for action in row):
+                    raise ModelError(f"{where}: {key!r} has a value of state {state!r} with no visit counted "
+                                     "(its next step would overwrite it)")
+        if data.get("twin_q") and not learner.double:
+            raise ModelError(f"{where}: 'twin_q' is only for a double learner")
         learner.table = {s: {a: float(v) for a, v in row.items()} for s, row in data["q"].items()}
         learner.twin = {s: {a: float(v) for a, v in row.items()} for s, row in data.get("twin_q", {}).items()}
         learner.visits = {s: dict(row) for s, row in data["visits"].items()}
         return learner
+
+
+_JSON_KEYS = {"format", "version", "alpha", "gamma", "initial_q", "sample_average", "step_exponent",
+              "trace_decay", "double", "schedule", "q", "twin_q", "visits"}
 
 
 def _is(value: object, kind: type) -> bool:

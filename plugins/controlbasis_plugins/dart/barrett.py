@@ -301,8 +301,10 @@ class BarrettWorld(TrialWorld):
         normal = (point - centre) / np.linalg.norm(point - centre)
         state.engaged, state.centre, state.point, state.normal = True, centre, point, normal
         state.reading = self._sense(finger)
-        if not state.reading.in_contact:
-            state.engaged = False
+        if not state.reading.in_contact:  # as the other failures: open at q_from, not engaged
+            self.hand.set_flexion(finger, q_from)
+            state.q, state.engaged, state.reading = q_from, False, no_contact(finger)
+            state.centre = state.point = state.normal = None
             return "the fingertip sensor read no force"
         return ""
 
