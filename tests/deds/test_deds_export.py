@@ -215,6 +215,11 @@ def test_from_json_errors_name_the_key():
         "initial: unknown state": {**good, "initial": "nope"},
         r"marked\[0\]: unknown state": {**good, "marked": ["nope"]},
         r"states\[1\]: duplicate": {**good, "states": ["x", "x"]},
+        r"transitions\[0\]\[0\]: expected a state name \(a string\), got \['x'\]": {
+            **good, "transitions": [[["x"], "a", "y"]]},
+        r"transitions\[0\]\[1\]: expected an event name, got \['a'\]": {**good, "transitions": [["x", ["a"], "y"]]},
+        r"initial: expected a state name": {**good, "initial": ["x"]},
+        r"marked\[0\]: expected a state name": {**good, "marked": [0]},
     }
     for message, data in cases.items():
         with pytest.raises(SupervisorError, match=message):

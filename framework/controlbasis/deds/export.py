@@ -301,6 +301,7 @@ class _GenParser:
         self.automaton = Automaton()
         self.by_name: dict[str, State] = {}
         self.by_index: dict[int, State] = {}
+        self.top_index = 0  # the largest index declared: a named state without one gets the next
 
     def error(self, message: str, token: _Token | None = None) -> SupervisorError:
         line = token.line if token else (self.tokens[-1].line if self.tokens else 1)
@@ -405,6 +406,7 @@ class _GenParser:
                 raise self.error(f"state {state!r} declared twice", token)
             self.by_name[state] = state
         self.by_index[index] = state
+        self.top_index = max(self.top_index, index)
         self.automaton.add_state(state)
 
     def read_states(self) -> None:
@@ -417,7 +419,7 @@ class _GenParser:
                 if hash_ and index.isdigit() and name:
                     self.declare(name, int(index), token)
                 else:
-                    self.declare(token.value, max(self.by_index, default=0) + 1, token)
+                    self.declare(token.value, self.top_index + 1, token)
             elif token.kind == "begin" and token.value == "Consecutive":
                 for index in self.read_consecutive(token):
                     self.declare(index, index, token)
@@ -523,7 +525,9 @@ _JSON_KEYS = {"name", "states", "initial", "marked", "events", "transitions"}
 
 
 def from_json(data: Mapping[str, Any] | str, source: str = "<json>") -> Automaton:
-    """Rebuild an automaton from :func:`to_json` output (a dict, or its JSON text)."""
+    """Rebuild an automaton from :func:`to_json` output (a dict, or its JSON text). States
+    come back as the strings ``to_json`` wrote (``str(state)``); malformed data raises
+    :class:`SupervisorError` naming the key path."""
 
     def fail(path: str, message: str) -> SupervisorError:
         return SupervisorError(f"{source}: {path}: {message}")
@@ -570,6 +574,8 @@ def from_json(data: Mapping[str, Any] | str, source: str = "<json>") -> Automato
         a.add_event(event["name"], event["controllable"])
 
     def state_at(path: str, value: Any) -> str:
+        if not isinstance(value, str):  # states come back as the strings to_json wrote
+            raise fail(path, f"expected a state name (a string), got {value!r}")
         if value not in a:
             hint = did_you_mean(str(value), map(str, a.states))
             raise fail(path, f"unknown state {value!r}{hint}")
@@ -582,6 +588,8 @@ def from_json(data: Mapping[str, Any] | str, source: str = "<json>") -> Automato
             raise fail(f"transitions[{i}]", f"expected [source, event, target], got {triple!r}")
         src = state_at(f"transitions[{i}][0]", triple[0])
         dst = state_at(f"transitions[{i}][2]", triple[2])
+        if not isinstance(triple[1], str):
+            raise fail(f"transitions[{i}][1]", f"expected an event name, got {triple[1]!r}")
         try:
             a.add_transition(src, triple[1], dst)
         except SupervisorError as exc:
