@@ -139,8 +139,8 @@ def test_fig13_explains_every_mark_and_says_how_many_cases(tmp_path, saved):
     assert [t.get_text() for t in figure.axes[0].texts] == ["no fitted feature"]
 
 
-def test_labelled_score_histograms_have_a_legend_a_title_and_integer_counts(tmp_path, saved):
-    figures.labelled_score_histograms(tmp_path / "h.png", {"native (random controller)": [0.9, 0.5, 0.95],
+def test_score_histograms_have_a_legend_a_title_and_integer_counts(tmp_path, saved):
+    figures.score_histograms(tmp_path / "h.png", {"native (random controller)": [0.9, 0.5, 0.95],
                                                            "blind learned policy": []}, "over 3 trials")
     figure = saved["h.png"]
     native, learned = figure.axes[:2]

@@ -40,13 +40,15 @@ def no_data(ax, note: str = "no trials") -> None:
 
 
 def score_histograms(path: Path, panels: Mapping[str, Sequence[float]], title: str = "") -> Path:
-    """One histogram of grasp scores (1 - mu0) per panel (the paper's Figs. 9, 10); the
-    dashed line is the pass score 0.7; a panel without scores says "no trials"."""
-    figure, axes = new_figure(3.2 * len(panels), 3.0, ncols=len(panels))
+    """One histogram of grasp scores (1 - mu0) per panel (the paper's Figs. 9, 10), with
+    integer trial counts, each panel's n and share above 0.7, a legend for the bars and the
+    dashed pass score 0.7, and *title* (what is plotted, over how many trials) above them; a
+    panel without scores says "no trials"."""
+    figure, axes = new_figure(3.2 * len(panels), 3.4, ncols=len(panels))
     bins = np.linspace(0.0, 1.0, 11)
     for ax, (label, scores) in zip(axes[0], panels.items()):
         scores = np.asarray(scores, float)
-        ax.set_xlabel("score 1 - mu0")
+        ax.set_xlabel("grasp score 1 - mu0 (0 to 1)")
         ax.set_xlim(0, 1)
         if not len(scores):
             ax.set_title(f"{label}\n(n=0)", fontsize=9)
@@ -54,11 +56,14 @@ def score_histograms(path: Path, panels: Mapping[str, Sequence[float]], title: s
             continue
         ax.hist(scores, bins=bins, color="0.45", edgecolor="black")
         ax.axvline(0.7, color="tab:red", ls="--", lw=1)
+        integer_counts(ax)
+        ax.tick_params(labelsize=8)
         ax.set_title(f"{label}\n{np.mean(scores > 0.7):.0%} above 0.7 (n={len(scores)})", fontsize=9)
     axes[0][0].set_ylabel("trials")
+    histogram_legend(figure, "trials per score bin of 0.1", "pass score 0.7")
     if title:
         figure.suptitle(title, fontsize=10)
-    return save(figure, path)
+    return save(figure, path, rect=(0, 0.08, 1, 1))
 
 
 def phase_portraits(path: Path, runs: Mapping[str, Sequence[Sequence[tuple[float, float]]]], title: str = "") -> Path:
@@ -174,28 +179,3 @@ def histogram_legend(figure, bars: str, line: str) -> None:
     handles = [Patch(facecolor="0.45", edgecolor="black", label=bars),
                Line2D([], [], color="tab:red", ls="--", lw=1, label=line)]
     figure.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
-
-
-def labelled_score_histograms(path: Path, panels: Mapping[str, Sequence[float]], title: str) -> Path:
-    """:func:`score_histograms` for a reader of the figure alone: integer trial counts, a
-    legend for the bars and the dashed pass score 0.7, and *title* (say what is plotted and
-    over how many trials) above the panels."""
-    figure, axes = new_figure(3.2 * len(panels), 3.4, ncols=len(panels))
-    bins = np.linspace(0.0, 1.0, 11)
-    for ax, (label, scores) in zip(axes[0], panels.items()):
-        scores = np.asarray(scores, float)
-        ax.set_xlabel("grasp score 1 - mu0 (0 to 1)")
-        ax.set_xlim(0, 1)
-        if not len(scores):
-            ax.set_title(f"{label}\n(n=0)", fontsize=9)
-            no_data(ax)
-            continue
-        ax.hist(scores, bins=bins, color="0.45", edgecolor="black")
-        ax.axvline(0.7, color="tab:red", ls="--", lw=1)
-        integer_counts(ax)
-        ax.tick_params(labelsize=8)
-        ax.set_title(f"{label}\n{np.mean(scores > 0.7):.0%} above 0.7 (n={len(scores)})", fontsize=9)
-    axes[0][0].set_ylabel("trials")
-    histogram_legend(figure, "trials per score bin of 0.1", "pass score 0.7")
-    figure.suptitle(title, fontsize=10)
-    return save(figure, path, rect=(0, 0.08, 1, 1))

@@ -438,12 +438,14 @@ def _figures(out: Path, families, training: dict, window: int, results: list[dic
                     f"Learning the haptic policy: grasp score over {len(curve)} training trials, "
                     f"moving average of {window}")
     score_histograms(figures / "histogram_native_vs_learned.png",
-                     {"native": [x["score"] for x in native], "learned policy": [x["score"] for x in learned]})
+                     {"native": [x["score"] for x in native], "learned policy": [x["score"] for x in learned]},
+                     f"Grasp scores on the same {len(results)} evaluation setups (Fig. 9)")
     for f in families:
         rows = [i for i, r in enumerate(results) if r["family"] == f]
         score_histograms(figures / f"histogram_{f}.png",
                          {f"{f}: native": [native[i]["score"] for i in rows],
-                          f"{f}: learned": [learned[i]["score"] for i in rows]})
+                          f"{f}: learned": [learned[i]["score"] for i in rows]},
+                         f"Grasp scores on the {len(rows)} {f.replace('_', ' ')} setups of the evaluation (Fig. 10)")
     policy_comparison(figures / "policies_per_family.png", {
         label: {"all": _above(evaluation[key]), **{f: _above(per_object[f][key]) for f in families}}
         for label, key in COMPARED_POLICIES.items() if key in evaluation

@@ -37,7 +37,7 @@ from controlbasis.errors import SupervisorError
 from controlbasis.experiment import RunContext
 
 from .common import _Strict, score_of, stats
-from .figures import labelled_score_histograms
+from .figures import score_histograms
 from .haptic import HapticParameters, _models_cached, _runner, build_phase, train_phase
 from .progress import progress_bar
 from .trials import begin_trial, run_to_convergence, setups, trial_rng, true_mu0
@@ -219,7 +219,7 @@ def summarise(context, results, families, stages, models, training, wrong, timin
     figures = context.out / "figures"
     names = {"native": "native (random controller)", "learned": "blind learned policy",
              "visual": "vision-primed native", "compound": "vision-primed learned policy"}
-    labelled_score_histograms(
+    score_histograms(
         figures / "compound_histograms.png", {names[c]: [r[c]["score"] for r in results] for c in CONDITIONS},
         f"Compound stage: grasp scores of the same {len(results)} fresh trials under each condition\n"
         f"(vision recommended a grasp in {sum(r['recommended'] for r in results)} of them; without one, "
