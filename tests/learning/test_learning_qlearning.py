@@ -307,3 +307,16 @@ def test_double_q_round_trips_and_refuses_a_trace():
     assert all(again.q(s, a) == learner.q(s, a) for s in range(5) for a in ACTIONS)
     with pytest.raises(ValueError, match="trace"):
         QLearner(0.3, 0.9, BoltzmannSchedule(0.5), trace_decay=0.5, double=True)
+
+
+def test_a_subnormal_temperature_is_greedy_without_warnings():
+    import warnings
+
+    learner = QLearner(0.3, GAMMA, BoltzmannSchedule(0.5, 0.0, 0.7))
+    learner.update(0, "left", 0.8, None, [], terminal=True)
+    learner.update(0, "right", 0.2, None, [], terminal=True)
+    assert 0.0 < learner.schedule.temperature(2000) < 1e-300
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        p = learner.probabilities(0, ["left", "right"], 2000)
+    assert p.tolist() == [1.0, 0.0]

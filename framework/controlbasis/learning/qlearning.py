@@ -157,7 +157,8 @@ class QLearner:
             p = np.zeros(len(q))
             p[int(np.argmax(q))] = 1.0
             return p
-        z = np.exp((q - q.max()) / temperature)
+        with np.errstate(over="ignore"):  # a subnormal T: the non-best go to -inf, exp to 0
+            z = np.exp((q - q.max()) / temperature)
         return z / z.sum()
 
     def choose(
