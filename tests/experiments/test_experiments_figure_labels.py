@@ -1,23 +1,8 @@
 """What the experiments' figures say: titles, legends of every mark, "no trials" panels."""
 
 import numpy as np
-import pytest
 
 from controlbasis_plugins.experiments import figures
-
-
-@pytest.fixture
-def saved(monkeypatch):
-    """The figures the helpers save, by file name."""
-    out = {}
-    save = figures.save
-
-    def keep(figure, path, rect=None):
-        out[path.name] = figure
-        return save(figure, path, rect)
-
-    monkeypatch.setattr(figures, "save", keep)
-    return out
 
 
 def texts(ax) -> list[str]:

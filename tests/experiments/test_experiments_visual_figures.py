@@ -5,7 +5,6 @@ a legend entry for every mark."""
 import types
 
 import numpy as np
-import pytest
 from experiment_runs import reduced, run
 
 from controlbasis_plugins.experiments import figures, trajectory, visual
@@ -13,21 +12,6 @@ from controlbasis_plugins.vision.vonmises import VonMisesMixture
 
 PRISMS = ("rectangular_prism", "triangular_prism")
 RAW_KEYS = ("native_two", "native_three", "visual\n", "oracle", "_prism")
-
-
-@pytest.fixture
-def saved(monkeypatch):
-    """The figures the experiments save, by file name."""
-    out = {}
-    save = figures.save
-
-    def keep(figure, path, rect=None):
-        out[path.name] = figure
-        return save(figure, path, rect)
-
-    monkeypatch.setattr(figures, "save", keep)
-    monkeypatch.setattr(visual, "save", keep)
-    return out
 
 
 def legend(figure) -> list[str]:
