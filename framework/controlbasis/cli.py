@@ -233,7 +233,7 @@ def main(argv: Sequence[str] | None = None, plugins: Sequence = ()) -> int:
         parser = build_parser(plugins)
         args, unknown = parser.parse_known_args(argv)
         if unknown:
-            if any(t in ("-p", "--plugin") or t.startswith(("-p", "--plugin=")) for t in unknown):
+            if any(t == "--plugin" or t.startswith(("-p", "--plugin=")) for t in unknown):
                 parser.error("-p MODULE goes before the command: controlbasis -p MODULE COMMAND ...")
             parser.error(f"unrecognized arguments: {' '.join(unknown)}")
         return args.func(args)

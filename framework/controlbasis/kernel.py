@@ -47,6 +47,18 @@ def _collect(results: list[list | None], what: str) -> list:
     return items
 
 
+def _parameters(spec: ExperimentSpec | None, schedule: Schedule) -> BaseModel | None:
+    if spec is None:
+        return None
+    return validate(spec.parameters, schedule.parameters, f"{source_of(schedule)}: parameters", ScheduleError)
+
+
+def _world(spec: ExperimentSpec | None, schedule: Schedule) -> BaseModel | None:
+    if spec is None or spec.world is None:
+        return None
+    return validate(spec.world, schedule.world, f"{source_of(schedule)}: world", ScheduleError)
+
+
 class Kernel:
     """A plugin manager and what its plugins contribute; the factory of sessions.
 
@@ -135,18 +147,12 @@ class Kernel:
 
     def experiment_parameters(self, schedule: Schedule) -> BaseModel | None:
         """Validate ``[parameters]`` against the schedule's experiment kind (if it has one)."""
-        spec = self._experiment(schedule)
-        if spec is None:
-            return None
-        return validate(spec.parameters, schedule.parameters, f"{source_of(schedule)}: parameters", ScheduleError)
+        return _parameters(self._experiment(schedule), schedule)
 
     def experiment_world(self, schedule: Schedule) -> BaseModel | None:
         """Validate ``[world]`` against the experiment kind's model of it (None: no kind, or
         a kind without one)."""
-        spec = self._experiment(schedule)
-        if spec is None or spec.world is None:
-            return None
-        return validate(spec.world, schedule.world, f"{source_of(schedule)}: world", ScheduleError)
+        return _world(self._experiment(schedule), schedule)
 
     def check(self, schedule: Schedule) -> Synthesis:
         """Check *schedule*'s names and synthesise its supervisor (raises ScheduleError)."""
@@ -158,9 +164,8 @@ class Kernel:
             raise ScheduleError(f"{source_of(schedule)}: robot: {exc}{hint}") from None
         basis = self.basis(robot)
         spec = self._experiment(schedule)
-        if spec is not None:
-            self.experiment_world(schedule)
-            parameters = self.experiment_parameters(schedule)
+        _world(spec, schedule)
+        parameters = _parameters(spec, schedule)
         check_against(schedule, basis, families=self.object_families, learners=None if spec is None else spec.learners)
         if spec is not None and spec.check is not None:
             spec.check(self, schedule, parameters)

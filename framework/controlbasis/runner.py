@@ -25,14 +25,10 @@ def _record(schedule: Schedule, seed: int) -> dict:
     return {"format": RUN_FORMAT, "schedule": json.loads(schedule.model_dump_json()), "seed": seed}
 
 
-def _holds(held: object, record: dict) -> bool:
-    return isinstance(held, dict) and all(held.get(key) == value for key, value in record.items())
-
-
 def holds_run(out: Path, schedule: Schedule, seed: int) -> bool:
     """Whether *out* records a run of exactly *schedule* (every setting) and *seed*."""
     path = Path(out) / MANIFEST
-    return path.exists() and _holds(read_json(path), _record(schedule, seed))
+    return path.exists() and read_json(path) == _record(schedule, seed)
 
 
 def _settings(tree: Any, path: str = "") -> dict[str, Any]:
@@ -63,7 +59,7 @@ def claim_run(out: Path, schedule: Schedule, seed: int, *, resume: bool) -> None
     content = _record(schedule, seed)
     held = read_json(path) if path.exists() else None
     if resume and held is not None:
-        if _holds(held, content):
+        if held == content:
             return
         held = held if isinstance(held, dict) else {}
         name = held["schedule"].get("name") if isinstance(held.get("schedule"), dict) else None

@@ -80,14 +80,16 @@ _PENETRATION_MARGIN = 1e-7
 
 
 def _prism_edges(obj: ObjectSpec) -> tuple:
-    """A prism's cross-section as half-planes (outward unit normals, offsets) and edges
-    (starts, vectors), object frame, and its half height: for :meth:`_prism_penetration`."""
+    """A prism's sides, each ``(outward unit normal, offset, start, edge vector)`` of its
+    cross-section (object frame), its half height, and the world-to-object rotation's rows
+    and the object's origin, in plain floats: for :meth:`TrialWorld._prism_penetration`."""
     polygon = np.asarray(obj.polygon, float)
     starts = polygon.tolist()
     edges = (np.roll(polygon, -1, axis=0) - polygon).tolist()
     normals = [(ey / math.hypot(ex, ey), -ex / math.hypot(ex, ey)) for ex, ey in edges]  # counter-clockwise
     offsets = [n0 * sx + n1 * sy for (n0, n1), (sx, sy) in zip(normals, starts)]
-    return normals, offsets, starts, edges, obj.height / 2.0
+    to_object = obj.pose[:3, :3].T.tolist()  # rows of the world-to-object rotation, as floats
+    return list(zip(normals, offsets, starts, edges)), obj.height / 2.0, to_object, obj.pose[:3, 3].tolist()
 
 
 def load_hand_robot(robot_dir: str | Path) -> Robot:
@@ -382,15 +384,17 @@ class TrialWorld(abc.ABC):
     def _prism_penetration(self, centre: np.ndarray) -> float:
         """The fingertip sphere's signed distance (m) to the prism object: negative by the
         depth it overlaps, else its clearance (an exact point-to-convex-prism distance)."""
-        normals, offsets, starts, edges, half_height = self._prism
-        x, y, z = self._object_rotation.T @ (centre - self._object_origin)
-        outside = [n0 * x + n1 * y - b for (n0, n1), b in zip(normals, offsets)]
-        dz = abs(z) - half_height
-        worst = max(outside)
+        sides, half_height, (r0, r1, r2), (ox, oy, oz) = self._prism
+        cx, cy, cz = centre.tolist()  # plain floats: this runs at every query near a prism
+        cx, cy, cz = cx - ox, cy - oy, cz - oz
+        x = r0[0] * cx + r0[1] * cy + r0[2] * cz
+        y = r1[0] * cx + r1[1] * cy + r1[2] * cz
+        dz = abs(r2[0] * cx + r2[1] * cy + r2[2] * cz) - half_height
+        worst = max(n0 * x + n1 * y - b for (n0, n1), b, _, _ in sides)
         if worst <= 0.0:  # above, below or inside the cross-section
             return (max(worst, dz) if dz <= 0.0 else dz) - self.tip_radius
         d2 = math.inf  # outside the cross-section: the nearest point of its boundary
-        for (sx, sy), (ex, ey) in zip(starts, edges):
+        for _, _, (sx, sy), (ex, ey) in sides:
             t = min(1.0, max(0.0, ((x - sx) * ex + (y - sy) * ey) / (ex * ex + ey * ey)))
             d2 = min(d2, (x - sx - t * ex) ** 2 + (y - sy - t * ey) ** 2)
         return math.sqrt(d2 + max(dz, 0.0) ** 2) - self.tip_radius
