@@ -38,8 +38,6 @@ def _learned_policy(params, hand, session, timeout):
     """The policy of ``params.policy_run`` on *hand* in *session*, or ``(None, None)``."""
     if params.policy_run is None:
         return None, None
-    from pathlib import Path
-
     from controlbasis.artifacts import read_json
     from controlbasis.learning.qlearning import QLearner
 
@@ -161,7 +159,6 @@ def run(context: RunContext) -> dict:
     from ..dart.barrett import BarrettWorld
     from ..dart.bisight import BiSightHead
     from ..dart.camera import Mesh
-    from ..dart.objects import sample_object
     from ..dart.wam import WAMArm
 
     schedule, params = context.schedule, context.parameters
@@ -179,17 +176,13 @@ def run(context: RunContext) -> dict:
     hand = BarrettWorld(str(robot.parameters.get("hand", "barrett_bh8")), position_noise=world_config.position_noise,
                         normal_noise=world_config.normal_noise, rng=np.random.default_rng(0))
     session = context.kernel.session(schedule)
-    runner, q_table = _learned_policy(params, hand, session, schedule.trials.timeout_probes)
+    timeout = schedule.trials.timeout_probes
+    runner, q_table = _learned_policy(params, hand, session, timeout)
     families = tuple(schedule.objects) or ("cylinder", "rectangular_prism", "triangular_prism")
     rows = []
     for i in range(schedule.trials.evaluation):
         rng = trial_rng(context.seed, "magilla", i)
-        family = families[int(rng.integers(len(families)))]
-        obj = sample_object(family, rng)
-        pose = obj.pose.copy()
-        pose[:2, 3] = rng.uniform(-params.table_half_width, params.table_half_width, 2)
-        obj = dataclasses.replace(obj, pose=pose)
-        theta_h = float(rng.uniform(-math.pi, math.pi))
+        family, obj, theta_h = _place_object(rng, families, params)
         session.reset_trial()
         grasp_blocked = grasp.name not in session.enabled_controllers()
         session.activate(reach_name)
@@ -205,40 +198,21 @@ def run(context: RunContext) -> dict:
                "score": 0.0, "probes": 0, "grasp_status": "not_run"}
         if reach.status == "converged":
             session.converged(reach_name)
-            achieved = math.atan2(palm[1, 0], palm[0, 0])
             hand.reseed(rng)
-            hand.reset(obj, achieved, params.preshape, wrist_position=palm[:3, 3])
+            hand.reset(obj, math.atan2(palm[1, 0], palm[0, 0]), params.preshape, wrist_position=palm[:3, 3])
             if runner is not None:
                 episode = runner.episode(None, q_table)
                 row.update(score=episode.score, probes=episode.probes, grasp_status="policy",
                            controllers=episode.controllers)
             else:
-                session.activate(grasp.name)
-                status = Status.FAILED
-                if switch_fingers(hand, grasp.labels):
-                    controller = GraspController(grasp.labels, params.control.params())
-                    controller.begin()
-                    status = Status.RUNNING
-                    while status is Status.RUNNING and hand.probes < schedule.trials.timeout_probes:
-                        status = controller.step(hand).status
-                if status is Status.CONVERGED:
-                    session.converged(grasp.name)
-                elif status is Status.FAILED:
-                    session.failed(grasp.name)
-                row.update(score=score_of(true_mu0(hand, grasp.labels, params.beta)), probes=hand.probes,
-                           grasp_status=status.value if status is not Status.RUNNING else "timeout")
+                row.update(_grasp_natively(hand, session, grasp, params, timeout))
         else:
             session.failed(reach_name)
         row["reach_success"] = reach.status == "converged" and reach_error <= params.reach_success_radius
         rows.append(row)
         if i == 0:
-            figures = context.out / "figures"
-            start = render_scene(scene_meshes(arm, arm.home, head, obj=obj), params.figure_size)
-            _save_image(figures / "magilla_start.png", start, f"trial 0 start: {family} on the table, arm at home")
-            end = render_scene(scene_meshes(arm, q, head, world=hand if reach.status == "converged" else None, obj=obj),
-                               params.figure_size)
-            _save_image(figures / "magilla_end.png", end,
-                        f"trial 0 end: reach error {reach_error * 1000:.1f} mm, {grasp.name} score {row['score']:.2f}")
+            _draw_first_trial(context.out / "figures", arm, head, obj, q, hand if reach.status == "converged" else None,
+                              row, grasp.name, params.figure_size)
     errors = np.array([r["reach_error_m"] for r in rows])
     scores = [r["score"] for r in rows]
     _save_summary_figure(context.out / "figures" / "reach_and_grasp.png", errors * 1000, scores,
@@ -249,15 +223,7 @@ def run(context: RunContext) -> dict:
         "grasp_controller": grasp.name if runner is None else None,
         "grasp_policy": None if params.policy_run is None else f"learned policy of {Path(params.policy_run).name}",
         "trials": len(rows),
-        "reach": {
-            "success_rate": round(float(np.mean([r["reach_success"] for r in rows])), 6) if rows else None,
-            "converged_rate": (round(float(np.mean([r["reach_status"] == "converged" for r in rows])), 6)
-                               if rows else None),
-            "mean_error_m": round(float(errors.mean()), 6) if rows else None,
-            "max_error_m": round(float(errors.max()), 6) if rows else None,
-            "mean_stereo_error_m": round(float(np.mean([r["stereo_error_m"] for r in rows])), 6) if rows else None,
-            "mean_cycles": round(float(np.mean([r["reach_cycles"] for r in rows])), 3) if rows else None,
-        },
+        "reach": _reach_stats(rows),
         "grasp_blocked_before_reach": all(r["grasp_blocked_before_reach"] for r in rows),
         "grasp": stats(scores, [r["probes"] for r in rows]),
         "per_object": {f: stats([r["score"] for r in rows if r["family"] == f],
@@ -265,6 +231,61 @@ def run(context: RunContext) -> dict:
                        for f in families},
         "trials_detail": rows,
         "figures": sorted(p.name for p in (context.out / "figures").glob("*.png")),
+    }
+
+
+def _place_object(rng: np.random.Generator, families, params: MagillaParameters):
+    """A trial's ``(family, object, theta_h)``: a random object at a random spot of the table."""
+    from ..dart.objects import sample_object
+
+    family = families[int(rng.integers(len(families)))]
+    obj = sample_object(family, rng)
+    pose = obj.pose.copy()
+    pose[:2, 3] = rng.uniform(-params.table_half_width, params.table_half_width, 2)
+    return family, dataclasses.replace(obj, pose=pose), float(rng.uniform(-math.pi, math.pi))
+
+
+def _grasp_natively(hand, session, grasp, params: MagillaParameters, timeout: int) -> dict:
+    """Run *grasp* where the arm put the hand, to convergence or *timeout* probes: the
+    trial's ``score``, ``probes`` and ``grasp_status``."""
+    session.activate(grasp.name)
+    status = Status.FAILED
+    if switch_fingers(hand, grasp.labels):
+        controller = GraspController(grasp.labels, params.control.params())
+        controller.begin()
+        status = Status.RUNNING
+        while status is Status.RUNNING and hand.probes < timeout:
+            status = controller.step(hand).status
+    if status is Status.CONVERGED:
+        session.converged(grasp.name)
+    elif status is Status.FAILED:
+        session.failed(grasp.name)
+    return {"score": score_of(true_mu0(hand, grasp.labels, params.beta)), "probes": hand.probes,
+            "grasp_status": status.value if status is not Status.RUNNING else "timeout"}
+
+
+def _draw_first_trial(figures: Path, arm, head, obj, q, hand, row: dict, grasp: str, size: int) -> None:
+    """Magilla at the start and the end of the first trial (*hand* None: the reach failed)."""
+    start = render_scene(scene_meshes(arm, arm.home, head, obj=obj), size)
+    _save_image(figures / "magilla_start.png", start, f"trial 0 start: {row['family']} on the table, arm at home")
+    end = render_scene(scene_meshes(arm, q, head, world=hand, obj=obj), size)
+    _save_image(figures / "magilla_end.png", end,
+                f"trial 0 end: reach error {row['reach_error_m'] * 1000:.1f} mm, {grasp} score {row['score']:.2f}")
+
+
+def _reach_stats(rows: list[dict]) -> dict:
+    """The reach part of the summary (every value None without trials)."""
+    keys = ("success_rate", "converged_rate", "mean_error_m", "max_error_m", "mean_stereo_error_m", "mean_cycles")
+    if not rows:
+        return dict.fromkeys(keys)
+    errors = np.array([r["reach_error_m"] for r in rows])
+    return {
+        "success_rate": round(float(np.mean([r["reach_success"] for r in rows])), 6),
+        "converged_rate": round(float(np.mean([r["reach_status"] == "converged" for r in rows])), 6),
+        "mean_error_m": round(float(errors.mean()), 6),
+        "max_error_m": round(float(errors.max()), 6),
+        "mean_stereo_error_m": round(float(np.mean([r["stereo_error_m"] for r in rows])), 6),
+        "mean_cycles": round(float(np.mean([r["reach_cycles"] for r in rows])), 3),
     }
 
 
