@@ -47,6 +47,19 @@ class Episode:
     patterns: list[tuple[str, list[list[int]]]] = field(default_factory=list)
 
 
+@dataclass
+class _Activation:
+    """One activation of a controller within an episode."""
+
+    name: str
+    controller: GraspController
+    estimator: MembershipEstimator | None
+    status: Status
+    pattern: frozenset[int] = frozenset()
+    #: its membership patterns in order (a list the episode's ``patterns`` shares)
+    sequence: list[list[int]] = field(default_factory=list)
+
+
 class HapticPolicyRunner:
     """Runs episodes in one world with one supervised session and one model set."""
 
@@ -104,58 +117,63 @@ class HapticPolicyRunner:
 
         state, actions = START, self._choices()
         action = first if first is not None and first in actions else choose(state, actions)
-        current, controller, estimator, pattern = None, None, None, frozenset()
-        used, patterns, decisions = [], [], 0
+        run, used, patterns, decisions = None, [], [], 0
         while True:
-            if action != current:
-                session.activate(action)
-                current, pattern = action, frozenset()
-                used.append(current)
-                controller = GraspController(self.labels[current], self.control)
-                controller.begin()
-                estimator = self.estimators.get(current)
-                if estimator is not None:
-                    estimator.reset()
-                sequence = []
-                patterns.append((current, sequence))
-                placed = switch_fingers(world, self.labels[current])
-                status = Status.RUNNING if placed else Status.FAILED
-            # Run until a decision point or the budget ends.
-            while status is Status.RUNNING and world.probes - start < self.timeout:
-                seen = len(controller.observations)
-                result = controller.step(world)
-                status = result.status
-                if estimator is not None and len(controller.observations) > seen:
-                    q = estimator.update(controller.observations[-1])
-                    if q and q != pattern:
-                        pattern = q
-                        sequence.append(sorted(q))
-                        if status is Status.RUNNING and self.decide_on_pattern:
-                            break
-            if status is Status.CONVERGED:
-                session.converged(current)
-            elif status is Status.FAILED and session.running == current:
-                session.failed(current)
-            next_state = haptic_state(current, pattern, status.value)
+            if run is None or action != run.name:
+                run = self._activate(action)
+                used.append(action)
+                patterns.append((action, run.sequence))
+            self._run_to_decision(run, start)
+            next_state = haptic_state(run.name, run.pattern, run.status.value)
             # The budget is in probes; a policy that only switches between controllers
             # that cannot be placed spends none, so decisions are capped too.
             if world.probes - start >= self.timeout or decisions >= 2 * self.timeout:
-                score = self.score(current)
+                score = self.score(run.name)
                 if learn:
                     backup(state, action, score, next_state, [], True)
                 return Episode(score, world.probes - start, decisions, used, patterns)
-            keep = [current] if status is Status.RUNNING else []
-            switch = [c for c in self._choices() if c != current]
+            keep = [run.name] if run.status is Status.RUNNING else []
+            switch = [c for c in self._choices() if c != run.name]
             next_actions = keep + switch + [TERMINATE]
             if learn:
                 backup(state, action, 0.0, next_state, next_actions, False)
             decisions += 1
             state, action = next_state, choose(next_state, next_actions)
             if action == TERMINATE:
-                score = self.score(current)
+                score = self.score(run.name)
                 if learn:
                     backup(state, action, score, state, [], True)
                 return Episode(score, world.probes - start, decisions, used, patterns)
+
+    def _activate(self, name: str) -> _Activation:
+        """Start controller *name* in the session and place its fingers."""
+        self.session.activate(name)
+        estimator = self.estimators.get(name)
+        if estimator is not None:
+            estimator.reset()
+        controller = GraspController(self.labels[name], self.control)
+        controller.begin()
+        placed = switch_fingers(self.world, self.labels[name])
+        return _Activation(name, controller, estimator, Status.RUNNING if placed else Status.FAILED)
+
+    def _run_to_decision(self, run: _Activation, start: int) -> None:
+        """Step *run* until a decision point (its pattern changes, with ``decide_on_pattern``;
+        it stops) or the budget counted from probe *start* ends; report a stop to the session."""
+        world = self.world
+        while run.status is Status.RUNNING and world.probes - start < self.timeout:
+            seen = len(run.controller.observations)
+            run.status = run.controller.step(world).status
+            if run.estimator is not None and len(run.controller.observations) > seen:
+                q = run.estimator.update(run.controller.observations[-1])
+                if q and q != run.pattern:
+                    run.pattern = q
+                    run.sequence.append(sorted(q))
+                    if run.status is Status.RUNNING and self.decide_on_pattern:
+                        break
+        if run.status is Status.CONVERGED:
+            self.session.converged(run.name)
+        elif run.status is Status.FAILED and self.session.running == run.name:
+            self.session.failed(run.name)
 
     def replay(self, learner: QLearner, controller: str, observations, status: str, score: float) -> None:
         """Back up one episode that ran *controller* alone from the start (a model-building
