@@ -2,6 +2,8 @@
 
 Every user error is a :class:`~controlbasis.errors.ControlBasisError`: the CLI prints its
 one-line message to stderr and exits with code 2. A traceback reaching a user is a bug.
+Ctrl-C (exit code 130) and ``kill PID`` (SIGTERM, 143) end the command and its worker
+processes, and say how to continue it.
 ``-p MODULE`` before the command loads a plugin module in every kernel of the command, its
 worker processes' too (through ``CONTROLBASIS_PLUGINS``).
 """
@@ -9,9 +11,12 @@ worker processes' too (through ``CONTROLBASIS_PLUGINS``).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -221,6 +226,35 @@ def _leading_plugins(argv: Sequence[str]) -> list[str]:
     return names
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``kill PID``) in the command's own process: unwinds as Ctrl-C does, so that
+    worker processes are ended with it and not left running without a parent."""
+
+
+def _on_sigterm(parent: int):
+    def handler(signum, frame):
+        if os.getpid() != parent:  # a forked worker inherited this: die as SIGTERM would
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+            return
+        raise Terminated()
+
+    return handler
+
+
+@contextlib.contextmanager
+def _sigterm_unwinds():
+    """While the command runs, SIGTERM raises :class:`Terminated` in this process."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _on_sigterm(os.getpid()))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: Sequence[str] | None = None, plugins: Sequence = ()) -> int:
     from .plugins import PLUGINS_ENV, env_plugins
 
@@ -236,13 +270,16 @@ def main(argv: Sequence[str] | None = None, plugins: Sequence = ()) -> int:
             if any(t == "--plugin" or t.startswith(("-p", "--plugin=")) for t in unknown):
                 parser.error("-p MODULE goes before the command: controlbasis -p MODULE COMMAND ...")
             parser.error(f"unrecognized arguments: {' '.join(unknown)}")
-        return args.func(args)
+        with _sigterm_unwinds():
+            return args.func(args)
     except ControlBasisError as exc:
         print(f"controlbasis: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"controlbasis: interrupted{_how_to_continue(args)}", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        terminated = isinstance(exc, Terminated)
+        print(f"controlbasis: {'terminated' if terminated else 'interrupted'}{_how_to_continue(args)}",
+              file=sys.stderr)
+        return 143 if terminated else 130
     except BrokenPipeError:  # e.g. `controlbasis supervisor S --format gen | head`
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0

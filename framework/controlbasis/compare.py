@@ -42,7 +42,8 @@ def seed_summaries(folder: str | Path) -> dict[int, dict[str, Any]]:
     """``seed -> summary`` of the finished seeds in a sweep *folder*."""
     folder = Path(folder)
     if not folder.is_dir():
-        raise ControlBasisError(f"{folder}: no such sweep folder")
+        raise ControlBasisError(f"{folder}: " + ("is a file, not a sweep folder" if folder.exists()
+                                                  else "no such sweep folder"))
     out = {}
     for path in folder.iterdir():
         match = _SEED_DIR.fullmatch(path.name)
@@ -63,13 +64,27 @@ def schedule_changes(a: str | Path, b: str | Path) -> list[dict[str, Any]] | Non
     manifests = [Path(folder) / MANIFEST for folder in (a, b)]
     if not all(path.is_file() for path in manifests):
         return None
-    left, right = (_leaves(read_json(path).get("schedule", {})) for path in manifests)
+    left, right = (_leaves(_recorded_schedule(path)) for path in manifests)
     return [{"key": key, "a": left.get(key), "b": right.get(key)}
             for key in sorted(left.keys() | right.keys()) if left.get(key) != right.get(key)]
 
 
+def _recorded_schedule(path: Path) -> dict[str, Any]:
+    """The schedule a sweep manifest records; a manifest of another shape is an error."""
+    manifest = read_json(path)
+    if not isinstance(manifest, dict) or not isinstance(manifest.get("schedule"), dict):
+        raise ControlBasisError(f"{path}: not a sweep's schedule record (a JSON object with a 'schedule' object)")
+    return manifest["schedule"]
+
+
 def _leaves(tree: Any, prefix: str = "") -> dict[str, Any]:
-    """Every leaf of nested mappings under a dotted key (lists are leaves)."""
+    """Every leaf of nested mappings under a dotted key; a list of mappings by index
+    (``stages[1].until.trials``), other lists are leaves."""
+    if isinstance(tree, list) and tree and all(isinstance(item, Mapping) for item in tree):
+        out: dict[str, Any] = {}
+        for i, item in enumerate(tree):
+            out.update(_leaves(item, f"{prefix.rstrip('.')}[{i}]."))
+        return out
     if not isinstance(tree, Mapping):
         return {prefix.rstrip("."): tree}
     out: dict[str, Any] = {}
@@ -116,7 +131,10 @@ def compare_sweeps(a: str | Path, b: str | Path, metrics: Sequence[str] = DEFAUL
                 raise ControlBasisError(f"{folder}: seed {missing[side][0]} is not finished there")
         common = sorted(seeds)
     if not common:
-        raise ControlBasisError(f"{a} and {b} have no finished seed in common")
+        raise ControlBasisError(
+            f"{a} and {b} have no finished seed in common ({a}: {_seed_ranges(sorted(runs['a']))}; "
+            f"{b}: {_seed_ranges(sorted(runs['b']))}); a paired comparison needs the same seeds in both"
+        )
     flat = {side: {seed: flatten(runs[side][seed]) for seed in common} for side in runs}
     keys = dict.fromkeys(key for seed in common for key in flat["a"][seed]
                          if any(fnmatch.fnmatchcase(key, pattern) for pattern in metrics))
@@ -144,7 +162,8 @@ def compare_sweeps(a: str | Path, b: str | Path, metrics: Sequence[str] = DEFAUL
 
 
 def format_table(result: Mapping[str, Any]) -> str:
-    """The comparison as plain text: the schedule changes, then one row per figure."""
+    """The comparison as plain text: the schedule changes, then one row per figure (``n``: the
+    seeds it is paired over, fewer than the common seeds where a summary lacks the figure)."""
     lines = [f"A = {result['a']}", f"B = {result['b']}",
              f"{len(result['seeds'])} common seeds: {_seed_ranges(result['seeds'])}"]
     for side in ("only_a", "only_b"):
@@ -159,12 +178,12 @@ def format_table(result: Mapping[str, Any]) -> str:
         lines.append("schedule changes (A | B):")
         lines.extend(f"  {c['key']}: {json.dumps(c['a'])} | {json.dumps(c['b'])}" for c in changes)
     width = max(len(key) for key in result["metrics"])
-    lines.append(f"{'figure':<{width}}  {'A':>9}  {'B':>9}  {'A - B':>17}  {'+/-/=':>8}  {'p':>6}")
+    lines.append(f"{'figure':<{width}}  {'n':>4}  {'A':>9}  {'B':>9}  {'A - B':>17}  {'+/-/=':>8}  {'p':>6}")
     for key, s in result["metrics"].items():
         se = "" if s["diff_se"] is None else f" +- {s['diff_se']:.3f}"
         p = "-" if s["p_wilcoxon"] is None else f"{s['p_wilcoxon']:.3f}"
         counts = f"{s['better']}/{s['worse']}/{s['ties']}"
-        lines.append(f"{key:<{width}}  {s['mean_a']:>9.4g}  {s['mean_b']:>9.4g}  "
+        lines.append(f"{key:<{width}}  {s['n']:>4}  {s['mean_a']:>9.4g}  {s['mean_b']:>9.4g}  "
                      f"{s['diff_mean']:>+8.3f}{se:<9}  {counts:>8}  {p:>6}")
     return "\n".join(lines)
 
@@ -181,8 +200,21 @@ def _seed_ranges(seeds: Sequence[int]) -> str:
     return ",".join(parts)
 
 
+def half_interval_95(stats: Mapping[str, Any]) -> float:
+    """Half-width of the 95% confidence interval of ``diff_mean`` (Student's t with n - 1
+    degrees of freedom times ``diff_se``; 1.96 would be too narrow for a few seeds); 0 for
+    one seed."""
+    from scipy.stats import t
+
+    if stats["diff_se"] is None or stats["n"] < 2:
+        return 0.0
+    return float(t.ppf(0.975, stats["n"] - 1)) * stats["diff_se"]
+
+
 def plot_comparison(path: str | Path, result: Mapping[str, Any]) -> Path:
-    """One bar per figure: the mean paired difference A - B, error bar 1.96 standard errors."""
+    """One bar per figure: the mean paired difference A - B, error bar its 95% confidence
+    interval (:func:`half_interval_95`); a figure paired over fewer than the common seeds
+    says over how many."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -191,12 +223,13 @@ def plot_comparison(path: str | Path, result: Mapping[str, Any]) -> Path:
     FigureCanvasAgg(figure)
     ax = figure.subplots()
     ax.barh(range(len(rows)), [s["diff_mean"] for _, s in rows],
-            xerr=[1.96 * (s["diff_se"] or 0.0) for _, s in rows],
+            xerr=[half_interval_95(s) for _, s in rows],
             color=["tab:green" if s["diff_mean"] > 0 else "tab:red" for _, s in rows], capsize=2)
     ax.axvline(0.0, color="black", linewidth=0.8)
-    ax.set_yticks(range(len(rows)), [key for key, _ in rows], fontsize=7)
+    n = len(result["seeds"])
+    ax.set_yticks(range(len(rows)), [key if s["n"] == n else f"{key} (n={s['n']})" for key, s in rows], fontsize=7)
     ax.invert_yaxis()
-    ax.set_xlabel(f"A - B, paired over {len(result['seeds'])} seeds (mean, 95% interval)")
+    ax.set_xlabel(f"A - B, paired over {n} seed{'s' * (n != 1)} (mean, 95% interval)")
     ax.set_title(f"A = {Path(result['a']).name}, B = {Path(result['b']).name}", fontsize=9)
     figure.tight_layout()
     buffer = io.BytesIO()
@@ -208,16 +241,19 @@ def plot_comparison(path: str | Path, result: Mapping[str, Any]) -> Path:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     seeds = parse_seeds(args.seeds) if args.seeds else None
+    if args.save and Path(args.save).suffix != ".json":
+        raise ControlBasisError(f"--save {args.save}: name a .json file (the figure goes beside it, as .png)")
     result = compare_sweeps(args.a, args.b, args.metric or DEFAULT_METRICS, seeds)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
         print(format_table(result))
     if args.save:
-        if Path(args.save).suffix != ".json":
-            raise ControlBasisError(f"--save {args.save}: name a .json file (the figure goes beside it, as .png)")
-        write_json(Path(args.save), result)
-        plot_comparison(Path(args.save).with_suffix(".png"), result)
+        try:
+            write_json(Path(args.save), result)
+            plot_comparison(Path(args.save).with_suffix(".png"), result)
+        except OSError as exc:
+            raise ControlBasisError(f"--save {args.save}: cannot write it: {exc.strerror or exc}") from None
     return 0
 
 

@@ -27,6 +27,8 @@ import os
 import shutil
 import signal
 import socket
+import threading
+import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -112,11 +114,24 @@ def _enter_worker() -> None:
     _in_worker = True
 
 
+#: seconds between a pool worker's checks that its parent is alive
+PARENT_POLL_S = 0.5
+
+
 def _enter_pool_worker() -> None:
     # Ctrl-C reaches the whole process group: the parent alone handles it (it ends the
     # workers), so that no worker dies mid-message and leaves the pool hanging.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # A parent killed outright (SIGKILL, out of memory) cannot end its workers, which would
+    # finish their task and then wait for work forever: they leave when it is gone.
+    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
     _enter_worker()
+
+
+def _exit_with_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)
 
 
 def _call_in_worker(function: Callable[[T], R], item: T) -> R:

@@ -89,6 +89,17 @@ def claimed_ns(out: Path) -> int:
     return (Path(out) / MANIFEST).stat().st_mtime_ns
 
 
+def check_runnable(kernel: Kernel, schedule: Schedule) -> None:
+    """Raise :class:`ScheduleError` unless *schedule* names an experiment of *kernel* and
+    passes :meth:`Kernel.check` (what :func:`run_schedule` checks before it writes anything)."""
+    if schedule.experiment is None:
+        raise ScheduleError(f"{source_of(schedule)}: experiment: this schedule names no experiment to run")
+    experiments = kernel.experiments
+    if schedule.experiment not in experiments:
+        raise ScheduleError(unknown_name("experiment", schedule.experiment, experiments, where=source_of(schedule)))
+    kernel.check(schedule)
+
+
 def run_schedule(
     kernel: Kernel,
     schedule: Schedule,
@@ -114,12 +125,8 @@ def run_schedule(
         if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
             raise ControlBasisError(f"seed: need a non-negative integer, got {seed!r}")
         seed = int(seed)
-    if schedule.experiment is None:
-        raise ScheduleError(f"{source_of(schedule)}: experiment: this schedule names no experiment to run")
+    check_runnable(kernel, schedule)
     experiments = kernel.experiments
-    if schedule.experiment not in experiments:
-        raise ScheduleError(unknown_name("experiment", schedule.experiment, experiments, where=source_of(schedule)))
-    kernel.check(schedule)
     parameters, world = kernel.experiment_parameters(schedule), kernel.experiment_world(schedule)
     out = output_dir(out)
     claim_run(out, schedule, schedule.seed if seed is None else seed, resume=resume)

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from .artifacts import output_dir, read_json, write_bytes, write_json
-from .errors import ControlBasisError
+from .errors import ControlBasisError, ModelError
 from .parallel import ExecutorConfig, add_executor_arguments, executor_from_args, map_tasks
 from .schedule import Schedule, source_of
 
@@ -133,7 +133,10 @@ def _finished_summary(schedule: Schedule, seed: int, out: Path) -> dict[str, Any
     path = seed_dir(out, seed) / "summary.json"
     if not path.exists():
         return None
-    summary = read_json(path)
+    try:
+        summary = read_json(path)
+    except ModelError as exc:
+        raise ControlBasisError(f"{exc}; remove it to run the seed again") from None
     if not isinstance(summary, dict):
         raise ControlBasisError(f"{path}: not a summary (a JSON object); remove it to run the seed again")
     if summary.get("schedule") != schedule.name or summary.get("seed") != seed:
@@ -141,20 +144,46 @@ def _finished_summary(schedule: Schedule, seed: int, out: Path) -> dict[str, Any
             f"{path}: holds schedule {summary.get('schedule')!r} seed {summary.get('seed')!r}, not "
             f"{schedule.name!r} seed {seed}; sweep into another --out"
         )
+    from .runner import MANIFEST as RUN_RECORD
+    from .runner import holds_run
+
+    if (path.parent / RUN_RECORD).exists() and not holds_run(path.parent, schedule, seed):
+        raise ControlBasisError(
+            f"{path.parent}: holds a run of {schedule.name!r} seed {seed} with other settings than "
+            f"{source_of(schedule)} ({RUN_RECORD}); remove it to run the seed again, or sweep into another --out"
+        )
     return summary
 
 
 def _claim(out: Path, schedule: Schedule) -> None:
-    """Record the schedule swept into *out*; refuse to mix two schedules' seeds."""
+    """Record the schedule swept into *out* (once it is known to run); refuse to mix two
+    schedules' seeds, naming the settings that differ."""
+    from .runner import _settings
+
     path = out / MANIFEST
     content = {"format": SWEEP_FORMAT, "schedule": json.loads(schedule.model_dump_json())}
     if path.exists():
-        if read_json(path) != content:
-            raise ControlBasisError(
-                f"{out}: was swept with a different schedule than {source_of(schedule)}; "
-                "sweep into another --out (or delete it)"
-            )
-        return
+        held = read_json(path)
+        if held == content:
+            return
+        recorded = held.get("schedule") if isinstance(held, dict) else None
+        if not isinstance(recorded, dict) or held.get("format") != SWEEP_FORMAT:
+            why = f"{path.name} is not a record of a sweep of format {SWEEP_FORMAT!r}"
+        elif recorded.get("name") != schedule.name:
+            why = f"a sweep of schedule {recorded.get('name')!r}, not {schedule.name!r}"
+        else:
+            ours, theirs = _settings(content["schedule"]), _settings(recorded)
+            changed = sorted(k for k in ours.keys() | theirs.keys() if ours.get(k) != theirs.get(k))
+            why = "; ".join(f"{k}: {theirs.get(k)!r} there, {ours.get(k)!r} here" for k in changed[:3])
+            why += f"; and {len(changed) - 3} more" if len(changed) > 3 else ""
+        raise ControlBasisError(
+            f"{out}: was swept with a different schedule than {source_of(schedule)} ({why}); "
+            "sweep into another --out (or delete it)"
+        )
+    from .kernel import Kernel
+    from .runner import check_runnable
+
+    check_runnable(Kernel.for_schedule(schedule), schedule)  # a schedule that cannot run claims nothing
     write_json(path, content)
 
 
@@ -207,8 +236,16 @@ def run_sweep(
     }
     path = out / "sweep.json"
     write_json(path, result)
-    plot_sweep(out / "sweep.png", result["metrics"], f"{schedule.name}: {len(seeds)} seeds")
+    plot_sweep(out / "sweep.png", result["metrics"], _figure_title(schedule, len(seeds)))
     return path
+
+
+def _figure_title(schedule: Schedule, seeds: int) -> str:
+    """``haptic_grasp: 10 seeds``, naming the file too when a copy has another name
+    (``haptic_grasp (more_trials.toml): 10 seeds``), so two variants' figures tell apart."""
+    file = Path(source_of(schedule)).name
+    where = "" if file in (f"{schedule.name}.toml", f"<schedule {schedule.name}>") else f" ({file})"
+    return f"{schedule.name}{where}: {seeds} seed{'s' * (seeds != 1)}"
 
 
 @contextlib.contextmanager
@@ -227,13 +264,15 @@ def _seed_bar(total: int, enabled: bool) -> Iterator[Callable[[], Any]]:
 
 
 def plot_sweep(path: Path, metrics: Mapping[str, Mapping[str, Any]], title: str = "") -> Path:
-    """Horizontal bars (mean, error bar = std) of the :data:`MAIN_FIGURES` keys; one panel each."""
+    """Horizontal bars (mean, error bar = std) of the :data:`MAIN_FIGURES` keys; one panel each.
+    A bar over fewer seeds than the most any key has says over how many (``n=``)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     panels = {name: [(key.rsplit(".", 1)[0], stats) for key, stats in metrics.items()
                      if key.rsplit(".", 1)[-1] == name] for name in MAIN_FIGURES}
     rows = max([len(p) for p in panels.values()] + [1])
+    seeds = max([stats["n"] for p in panels.values() for _, stats in p] + [0])
     figure = Figure(figsize=(5.0 * len(panels), 1.2 + 0.28 * rows), dpi=110)
     FigureCanvasAgg(figure)
     for ax, (name, bars) in zip(figure.subplots(1, len(panels), squeeze=False)[0], panels.items()):
@@ -244,10 +283,12 @@ def plot_sweep(path: Path, metrics: Mapping[str, Mapping[str, Any]], title: str 
         positions = range(len(bars))
         ax.barh(list(positions), [s["mean"] for _, s in bars], xerr=[s["std"] or 0.0 for _, s in bars],
                 color="0.6", edgecolor="black", capsize=2)
-        ax.set_yticks(list(positions), [label for label, _ in bars], fontsize=7)
+        ax.set_yticks(list(positions), [label if stats["n"] == seeds else f"{label} (n={stats['n']})"
+                                        for label, stats in bars], fontsize=7)
         ax.invert_yaxis()
         ax.set_xlim(0.0, 1.05)
-        ax.set_xlabel(f"{name} (mean ± std over seeds)")
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("mean ± std over seeds")
     if title:
         figure.suptitle(title)
     figure.tight_layout()
@@ -275,7 +316,10 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("sweep", help="run a schedule over several seeds and aggregate the summaries")
     p.add_argument("schedule", help="schedule file (or a name under schedules/)")
     p.add_argument("--seeds", required=True, help="seeds to run: '0-9', '0,3,5' or '0-2,7'")
-    p.add_argument("--out", required=True, help="output directory (seed_<n>/, sweep.json, sweep.png)")
+    p.add_argument("--out", required=True, help="output directory (seed_<n>/, sweep.json, sweep.png); the seeds "
+                   "finished there are reused and the unfinished ones continue from their checkpoints")
+    p.add_argument("--resume", action="store_true",
+                   help="what a sweep always does (see --out); accepted as `run` and `reproduce` take it")
     add_executor_arguments(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)

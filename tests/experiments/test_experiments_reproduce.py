@@ -58,3 +58,17 @@ def test_parts_that_use_a_policy_run_in_the_chain_of_the_part_that_learns_it():
         if part.policy_from:
             chain = [p.name for p in by_part[part.name]]
             assert chain.index(part.policy_from) < chain.index(part.name)
+
+
+def test_the_report_gives_a_reused_part_the_run_time_of_its_run(tmp_path):
+    import json
+
+    from controlbasis_plugins.experiments.reproduce import run_parts, write_report
+
+    first = run_parts(tmp_path, quick=True, seed=0, progress=False, parts=("native",))["native"]
+    assert first["run"] == "ran" and first["seconds"] > 0
+    again = run_parts(tmp_path, quick=True, seed=0, progress=False, resume=True, parts=("native",))["native"]
+    wall = json.loads((tmp_path / "native" / "summary.json").read_text())["timing"]["wall_s"]
+    assert again["run"] == "reused" and again["seconds"] == wall
+    report = write_report(tmp_path, {"native": again}, seed=0, quick=True).read_text()
+    assert f"| `native` | {wall:.1f} s (the earlier run's, reused) |" in report

@@ -75,7 +75,7 @@ def test_patterns_seeds_and_the_table(tmp_path):
 @pytest.mark.parametrize(("make", "message"), [
     (lambda t: (t / "missing", t / "b"), "no such sweep folder"),
     (lambda t: ((t / "empty").mkdir() or t / "empty", t / "b"), "no finished seed"),
-    (lambda t: (_sweep_folder(t, "c", {7: 0.5}), t / "b"), "no finished seed in common"),
+    (lambda t: (_sweep_folder(t, "c", {7: 0.5}), t / "b"), r"no finished seed in common \(.*c: 7; .*b: 0-5\)"),
 ])
 def test_bad_folders_are_clear_errors(tmp_path, make, message):
     _sweep_folder(tmp_path, "b", B)
@@ -121,3 +121,65 @@ def test_a_summary_that_is_not_an_object_and_a_save_path_that_is_not_json(tmp_pa
     (a / "seed_0" / "summary.json").write_text("[1, 2]")
     with pytest.raises(ControlBasisError, match=r"seed_0/summary.json: not a summary"):
         compare.compare_sweeps(a, b)
+
+
+def test_a_manifest_that_is_not_a_schedule_record_is_a_clear_error(tmp_path, capsys):
+    a, b = _sweep_folder(tmp_path, "a", A, {"name": "x"}), _sweep_folder(tmp_path, "b", B, {"name": "x"})
+    (a / sweep.MANIFEST).write_text("[1]")
+    assert main(["compare", str(a), str(b)]) == 2
+    assert "sweep_schedule.json: not a sweep's schedule record" in capsys.readouterr().err
+
+
+def test_save_is_checked_before_the_table_and_an_unwritable_one_is_a_clear_error(tmp_path, capsys):
+    a, b = _sweep_folder(tmp_path, "a", A), _sweep_folder(tmp_path, "b", B)
+    assert main(["compare", str(a), str(b), "--save", str(tmp_path / "out.txt")]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and "name a .json file" in err
+    (tmp_path / "file").write_text("")
+    assert main(["compare", str(a), str(b), "--save", str(tmp_path / "file" / "c.json")]) == 2
+    assert f"--save {tmp_path / 'file' / 'c.json'}: cannot write it" in capsys.readouterr().err
+    assert main(["compare", str(tmp_path / "file"), str(b)]) == 2
+    assert "is a file, not a sweep folder" in capsys.readouterr().err
+
+
+def test_rows_paired_over_fewer_seeds_say_so(tmp_path, monkeypatch):
+    """A figure some summaries lack (no triangle drawn on a seed, say) is paired over fewer
+    seeds than the common ones: the table's n column and the figure's label say how many."""
+    from matplotlib.axes import Axes
+
+    extra = {0: {"evaluation": {"learned": {"frac_above_0_7": None, "n": 0}, "native": {"frac_above_0_7": 0.8}}}}
+    a, b = _sweep_folder(tmp_path, "a", A, extra=extra), _sweep_folder(tmp_path, "b", B)
+    result = compare.compare_sweeps(a, b)
+    assert len(result["seeds"]) == 5 and result["metrics"]["evaluation.learned.frac_above_0_7"]["n"] == 4
+    lines = compare.format_table(result).splitlines()
+    header = next(line for line in lines if line.startswith("figure"))
+    assert header.split()[:2] == ["figure", "n"]
+    assert next(line for line in lines if line.startswith("evaluation.learned")).split()[1] == "4"
+    assert next(line for line in lines if line.startswith("evaluation.native")).split()[1] == "5"
+
+    labels = []
+    original = Axes.set_yticks
+    monkeypatch.setattr(Axes, "set_yticks", lambda ax, ticks, names=None, **kw: (
+        labels.extend(names or []), original(ax, ticks, names, **kw))[1])
+    compare.plot_comparison(tmp_path / "c.png", result)
+    assert sorted(labels) == ["evaluation.learned.frac_above_0_7 (n=4)", "evaluation.native.frac_above_0_7"]
+
+
+@pytest.mark.parametrize(("n", "quantile"), [(2, 12.706205), (5, 2.776445), (80, 1.990450)])
+def test_the_figure_interval_is_students_t_not_the_normal_one(n, quantile):
+    stats = {"n": n, "diff_se": 0.01}
+    assert compare.half_interval_95(stats) == pytest.approx(quantile * 0.01, rel=1e-5)
+    assert compare.half_interval_95({"n": 1, "diff_se": None}) == 0.0
+
+
+def test_a_change_inside_a_stage_is_named_by_its_key_path(tmp_path):
+    """A list of tables (the stages) is compared item by item, not printed whole twice."""
+    stages = [{"name": "models", "until": {"event": "models_built", "trials": None}},
+              {"name": "policy", "until": {"event": None, "trials": 400}}]
+    longer = [stages[0], {"name": "policy", "until": {"event": None, "trials": 800}}]
+    a = _sweep_folder(tmp_path, "a", A, {"stages": longer, "objects": ["cylinder"]})
+    b = _sweep_folder(tmp_path, "b", B, {"stages": stages, "objects": ["cylinder", "triangular_prism"]})
+    assert compare.compare_sweeps(a, b)["schedule_changes"] == [
+        {"key": "objects", "a": ["cylinder"], "b": ["cylinder", "triangular_prism"]},
+        {"key": "stages[1].until.trials", "a": 800, "b": 400},
+    ]

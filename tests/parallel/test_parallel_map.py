@@ -10,6 +10,8 @@ import time
 import numpy as np
 import pytest
 
+from processes import alive
+
 from controlbasis.errors import ControlBasisError
 from controlbasis.parallel import ExecutorConfig, add_executor_arguments, executor_from_args, in_worker, map_tasks
 
@@ -129,3 +131,55 @@ def test_ctrl_c_on_a_pool_ends_the_run_at_once(tmp_path):
             os.killpg(process.pid, signal.SIGKILL)
     assert process.returncode == 130 and "interrupted" in out, err
     assert time.perf_counter() - started < 10
+
+
+ORPHAN_PROGRAM = """
+import os, sys, time
+from pathlib import Path
+from controlbasis.parallel import ExecutorConfig, map_tasks
+
+PIDS = Path(sys.argv[1])
+
+def slow(item):
+    (PIDS / str(os.getpid())).write_text("")
+    time.sleep(60)
+    return item
+
+if __name__ == "__main__":
+    map_tasks(slow, list(range(4)), ExecutorConfig("local", 2))
+"""
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="fork and SIGKILL are POSIX")
+def test_workers_leave_when_their_parent_is_killed_outright(tmp_path):
+    """SIGKILL leaves the parent no chance to end its pool: the workers notice it is gone
+    and leave, where they used to finish their task and then wait for work forever."""
+    import signal
+    import subprocess
+
+    from controlbasis.parallel import PARENT_POLL_S
+
+    pids = tmp_path / "pids"
+    pids.mkdir()
+    (tmp_path / "orphan.py").write_text(ORPHAN_PROGRAM)
+    process = subprocess.Popen([sys.executable, str(tmp_path / "orphan.py"), str(pids)], start_new_session=True)
+    workers = []
+    try:
+        deadline = time.monotonic() + 30
+        while len(list(pids.iterdir())) < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        workers = [int(p.name) for p in pids.iterdir()]
+        assert len(workers) == 2, "the workers did not start"
+        process.kill()
+        process.wait(timeout=10)
+        deadline = time.monotonic() + 10 * PARENT_POLL_S + 5
+        while time.monotonic() < deadline and any(alive(pid) for pid in workers):
+            time.sleep(0.05)
+        assert not any(alive(pid) for pid in workers)
+    finally:
+        if process.poll() is None:
+            process.kill()
+        for pid in workers:
+            if alive(pid):
+                os.kill(pid, signal.SIGKILL)
+

@@ -6,8 +6,13 @@ import argparse
 import json
 import os
 import statistics
+import sys
+import time
+from pathlib import Path
 
 import pytest
+
+from processes import alive
 
 from controlbasis import sweep
 from controlbasis.errors import ControlBasisError
@@ -126,3 +131,131 @@ def test_seeds_run_serially_inside_workers_and_a_lone_seed_gets_the_executor(nat
     sweep.run_sweep(schedule, [0, 1, 2], tmp_path, pool, progress=False)
     lone = json.loads((tmp_path / "seed_2" / "summary.json").read_text())
     assert lone["executor"] == pool.to_json() and lone["pid"] == os.getpid()
+
+
+def test_a_folder_of_another_schedule_names_what_differs(reduced_native, tmp_path):
+    out = tmp_path / "sweep"
+    sweep.run_sweep(load_schedule(reduced_native(2)), [0], out, progress=False)
+    with pytest.raises(ControlBasisError, match=r"\(trials.evaluation: 2 there, 3 here\)"):
+        sweep.run_sweep(load_schedule(reduced_native(3)), [0], out, progress=False)
+    with pytest.raises(ControlBasisError, match=r"\(a sweep of schedule 'native', not 'haptic_grasp'\)"):
+        sweep.run_sweep(load_schedule("haptic_grasp"), [0], out, progress=False)
+    (out / sweep.MANIFEST).write_text("[1]")
+    with pytest.raises(ControlBasisError, match="sweep_schedule.json is not a record of a sweep"):
+        sweep.run_sweep(load_schedule(reduced_native(2)), [0], out, progress=False)
+
+
+def test_an_unreadable_summary_says_how_to_run_the_seed_again(native_schedule, tmp_path):
+    out = tmp_path / "sweep"
+    (out / "seed_0").mkdir(parents=True)
+    (out / "seed_0" / "summary.json").write_text('{"schedule": "nat')
+    with pytest.raises(ControlBasisError, match=r"seed_0/summary.json: cannot read JSON: .*; remove it to run the seed"):
+        sweep.run_sweep(load_schedule(native_schedule), [0], out, progress=False)
+
+
+def test_the_figure_says_which_bars_have_fewer_seeds(tmp_path, monkeypatch):
+    from matplotlib.axes import Axes
+
+    labels = []
+    original = Axes.set_yticks
+    monkeypatch.setattr(Axes, "set_yticks", lambda ax, ticks, names=None, **kw: (
+        labels.extend(names or []), original(ax, ticks, names, **kw))[1])
+    stats = {"mean": 0.5, "std": 0.1, "min": 0.4, "max": 0.6}
+    sweep.plot_sweep(tmp_path / "sweep.png", {"all.frac_above_0_7": {**stats, "n": 3},
+                                              "triangles.frac_above_0_7": {**stats, "n": 2}})
+    assert labels == ["all", "triangles (n=2)"]
+
+
+def test_resume_is_accepted_as_run_and_reproduce_take_it(native_schedule, tmp_path, monkeypatch):
+    """A sweep always continues from what --out holds; --resume, typed by habit, is no error."""
+    from controlbasis.cli import main
+
+    ran = []
+    monkeypatch.setattr(sweep, "run_sweep", lambda schedule, seeds, out, executor, progress: ran.append(seeds) or out)
+    assert main(["sweep", str(native_schedule), "--seeds", "0-1", "--out", str(tmp_path / "s"), "--resume"]) == 0
+    assert ran == [[0, 1]]
+
+
+KILL_PROGRAM = """
+import os, sys, time
+from pathlib import Path
+from controlbasis import cli
+from controlbasis.parallel import ExecutorConfig, map_tasks
+
+PIDS = Path(sys.argv[1])
+
+def slow(item):
+    (PIDS / str(os.getpid())).write_text("")
+    time.sleep(60)
+    return item
+
+def command(args):  # a sweep's shape: seeds as the tasks of a pool
+    map_tasks(slow, list(range(4)), ExecutorConfig("local", 2))
+    return 0
+
+if __name__ == "__main__":
+    cli.cmd_check = command
+    sys.exit(cli.main(["check", "x"]))
+"""
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="SIGTERM and fork are POSIX")
+def test_kill_ends_the_workers_with_the_command(tmp_path):
+    """``kill PID`` (SIGTERM) of a command running a pool unwinds as Ctrl-C does: the workers
+    end too, where they used to run on without a parent and then wait forever."""
+    import signal
+    import subprocess
+
+    pids = tmp_path / "pids"
+    pids.mkdir()
+    (tmp_path / "kill.py").write_text(KILL_PROGRAM)
+    process = subprocess.Popen([sys.executable, str(tmp_path / "kill.py"), str(pids)], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 30
+        while len(list(pids.iterdir())) < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        workers = [int(p.name) for p in pids.iterdir()]
+        assert workers, "no worker started"
+        process.send_signal(signal.SIGTERM)  # the parent alone, as `kill PID` does
+        _, err = process.communicate(timeout=20)
+        assert process.returncode == 143 and "controlbasis: terminated" in err, err
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and any(alive(pid) for pid in workers):
+            time.sleep(0.05)
+        assert not any(alive(pid) for pid in workers)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+        for pid in (int(p.name) for p in pids.iterdir()):
+            if alive(pid):
+                os.kill(pid, signal.SIGKILL)
+
+
+def test_a_finished_seed_of_other_settings_is_not_reused(reduced_native, tmp_path):
+    """The folder's record removed (to sweep a changed schedule into it, say), a seed run
+    with the old settings is refused, not averaged in with the new ones."""
+    out = tmp_path / "sweep"
+    sweep.run_sweep(load_schedule(reduced_native(2)), [0], out, progress=False)
+    (out / sweep.MANIFEST).unlink()
+    with pytest.raises(ControlBasisError, match=r"seed_0: holds a run of 'native' seed 0 with other settings"):
+        sweep.run_sweep(load_schedule(reduced_native(3)), [0], out, progress=False)
+
+
+def test_a_schedule_that_cannot_run_claims_no_folder(reduced_native, tmp_path):
+    """A typo in the schedule fails the sweep; once it is fixed, the same --out takes it."""
+    from controlbasis.errors import ScheduleError
+
+    good = reduced_native(2)
+    bad = tmp_path / "typo.toml"
+    bad.write_text(good.read_text().replace('experiment = "native"', 'experiment = "nativ"'))
+    out = tmp_path / "sweep"
+    with pytest.raises(ScheduleError, match="unknown experiment 'nativ'"):
+        sweep.run_sweep(load_schedule(bad), [0], out, progress=False)
+    assert not (out / sweep.MANIFEST).exists()
+    assert json.loads(sweep.run_sweep(load_schedule(good), [0], out, progress=False).read_text())["seeds"] == [0]
+
+
+def test_the_figure_title_tells_a_modified_copy_from_the_schedule(reduced_native):
+    assert sweep._figure_title(load_schedule("native"), 10) == "native: 10 seeds"
+    assert sweep._figure_title(load_schedule(reduced_native(2)), 1) == "native (native_2.toml): 1 seed"

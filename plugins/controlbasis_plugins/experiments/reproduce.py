@@ -125,11 +125,15 @@ def _run_chain(task: tuple) -> dict[str, dict]:
         started = time.perf_counter()
         same_run = resume and holds_run(target, schedule, seed)  # another mode or seed is run afresh
         if same_run and (target / "summary.json").exists():
-            summary = read_json(target / "summary.json")
+            summary, run = read_json(target / "summary.json"), "reused"
+            wall = _get(summary, "timing", "wall_s")
+            seconds = float(wall) if isinstance(wall, (int, float)) and not isinstance(wall, bool) else math.nan
         else:
+            run = "resumed" if same_run else "ran"  # an unfinished run of this schedule and seed
             summary = read_json(run_schedule(kernel, schedule, target, seed=seed, resume=same_run,
                                              executor=executor, progress=progress))
-        results[part.name] = {"summary": summary, "seconds": time.perf_counter() - started, "title": part.title,
+            seconds = time.perf_counter() - started
+        results[part.name] = {"summary": summary, "seconds": seconds, "run": run, "title": part.title,
                               "schedule": schedule}
     return results
 
@@ -137,7 +141,9 @@ def _run_chain(task: tuple) -> dict[str, dict]:
 def run_parts(out: Path, *, quick: bool, seed: int, executor=None, progress: bool, resume: bool = False,
               parts: tuple[str, ...] | None = None) -> dict[str, dict]:
     """Run the parts (all, or those named in *parts*) into ``out/<part>/``; returns each
-    part's summary, run time, title and schedule, in the order of :data:`PARTS`.
+    part's summary, run time (s), how it ran (``run``: ``"ran"``, ``"resumed"`` from its
+    checkpoints: *seconds* are this session's, or ``"reused"``: *seconds* are those its
+    summary records), title and schedule, in the order of :data:`PARTS`.
 
     On a single process the parts run one after the other, each using *executor* for its
     trials. With more workers, the chains of parts (a part and those that use its policy)
@@ -304,7 +310,10 @@ def write_report(out: Path, results: dict[str, dict], *, seed: int, quick: bool)
         "| --- | --- | --- |",
     ]
     for name, result in results.items():
-        lines.append(f"| {result['title']} | `{result['summary'].get('schedule')}` | {result['seconds']:.1f} s |")
+        seconds = "—" if math.isnan(result["seconds"]) else f"{result['seconds']:.1f} s"
+        how = {"reused": " (the earlier run's, reused)", "resumed": " (resumed: this session's)"}
+        lines.append(f"| {result['title']} | `{result['summary'].get('schedule')}` | "
+                     f"{seconds}{how.get(result.get('run'), '')} |")
     for name, result in results.items():
         figures = result["summary"].get("figures", [])
         if not figures:
