@@ -42,19 +42,39 @@ def _cli(*args: str) -> list[str]:
 
 def kill_then_resume(path: Path, out: Path, checkpoint: str, after_trial: int, env: dict | None = None) -> dict:
     """Start ``controlbasis run`` on *path*, SIGKILL it once *checkpoint* (in *out*) records
-    *after_trial* trials, then ``--resume`` it; returns the resumed summary."""
+    *after_trial* trials, then ``--resume`` it (checking that the resumed run reads
+    *checkpoint*); returns the resumed summary."""
     import json
 
     def trained(out: Path) -> bool:
         marker = out / checkpoint
         return marker.exists() and json.loads(marker.read_text())["state"]["trial"] >= after_trial
 
-    return kill_when_then_resume(path, out, trained, env)
+    return kill_when_then_resume(path, out, trained, env, reads=lambda out: out / checkpoint)
 
 
-def kill_when_then_resume(path: Path, out: Path, ready, env: dict | None = None) -> dict:
+def assert_resume_reads(path: Path, out: Path, saved: Path, env: dict | None = None) -> None:
+    """A ``--resume`` of the killed run in *out* continues from *saved*: with *saved*
+    corrupted it fails naming it (a run that started over instead would never read it).
+    *saved* is restored afterwards."""
+    import subprocess
+
+    original = saved.read_bytes()
+    saved.write_text("{ not json")
+    try:
+        result = subprocess.run(_cli("run", str(path), "--out", str(out), "--resume", "--quiet"), env=env,
+                                capture_output=True, text=True)
+    finally:
+        saved.write_bytes(original)
+    assert result.returncode != 0 and saved.name in result.stderr, (
+        f"the resumed run did not read {saved}: exit {result.returncode}\n{result.stderr}")
+
+
+def kill_when_then_resume(path: Path, out: Path, ready, env: dict | None = None, reads=None) -> dict:
     """Start ``controlbasis run`` on *path*, SIGKILL it as soon as ``ready(out)``, then
-    ``--resume`` it; returns the resumed summary."""
+    ``--resume`` it; returns the resumed summary. With *reads*, ``reads(out)`` names a file
+    the killed run saved that the resumed one must continue from (see
+    :func:`assert_resume_reads`): a resume that started over gives the same summary too."""
     import json
     import signal
     import subprocess
@@ -69,6 +89,8 @@ def kill_when_then_resume(path: Path, out: Path, ready, env: dict | None = None)
     process.send_signal(signal.SIGKILL)
     process.wait()
     assert ready(out) and not (out / "summary.json").exists()
+    if reads is not None:
+        assert_resume_reads(path, out, reads(out), env)
     result = subprocess.run(_cli("run", str(path), "--out", str(out), "--resume", "--quiet"), env=env,
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stderr

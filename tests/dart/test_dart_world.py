@@ -209,7 +209,7 @@ def test_every_subset_can_grasp_at_some_orientation(exact, obj):
 
 
 def test_render_uses_the_camera(exact):
-    camera_module = pytest.importorskip("controlbasis_plugins.dart.camera")
+    from controlbasis_plugins.dart import camera as camera_module  # part of the package: no skip if it breaks
     exact.reset(rectangular_prism(0.06, 0.04, 0.06), 0.3)
     image = exact.render(camera_module.Camera())
     assert image.ndim == 2 and np.isfinite(image).all() and image.max() > image.min()

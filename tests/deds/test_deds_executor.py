@@ -74,14 +74,20 @@ def test_events_outside_the_supervisor_alphabet_are_free(models):
     run = SupervisorExecutor(only_m1, plant)
     assert run.enabled() == {"start1", "start2"}
     run.observe("start1")
+    assert not run.is_marked()  # the supervisor's state 1 is marked, the working plant's is not
     run.observe("finish1")
-    assert run.enabled() == {"start2"}
+    assert run.enabled() == {"start2"} and run.is_marked()
 
 
 def test_construction_errors(factory, models):
     plant, sup = factory
-    with pytest.raises(SupervisorError, match="is empty"):
+    with pytest.raises(SupervisorError, match="supervisor 'nothing' is empty"):
         SupervisorExecutor(Automaton("nothing"), plant)
+    no_plant = Automaton("no plant")
+    for e, c in plant.events.items():
+        no_plant.add_event(e, c)
+    with pytest.raises(SupervisorError, match="plant 'no plant' is empty"):
+        SupervisorExecutor(sup, no_plant)
     with pytest.raises(SupervisorError, match="does not have"):
         SupervisorExecutor(sup, models.machine(1))
     flipped = Automaton("flipped")

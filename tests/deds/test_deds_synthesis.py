@@ -171,3 +171,20 @@ def test_supervisor_is_supremal_against_more_permissive_candidates(models):
             assert not (is_controllable(plant, grown) and is_nonblocking(grown))
             tried += 1
     assert tried > 0
+
+
+def test_is_controllable_lifts_events_the_supervisor_does_not_know(models):
+    """An uncontrollable plant event outside the supervisor's alphabet is never disabled by
+    it; one inside it that the supervisor omits is."""
+    plant = product(models.machine(1), models.machine(2))
+    only_m1 = Automaton("M1 runs once")
+    only_m1.add_event("start1", True)
+    only_m1.add_event("finish1", False)
+    only_m1.add_state(0, initial=True, marked=True)
+    only_m1.add_transition(0, "start1", 1)
+    only_m1.add_transition(1, "finish1", 2)
+    only_m1.set_marked(2)
+    assert is_controllable(plant, only_m1)  # finish2 is not its business
+    cut = only_m1.copy("M1 never finishes")
+    cut.add_event("finish2", False)  # now it knows finish2 and never allows it
+    assert not is_controllable(plant, cut)

@@ -67,7 +67,10 @@ def test_the_guide_experiment_resumes_a_killed_run(guide):
         return saved.is_dir() and len([p for p in saved.glob("*.json") if p.stem.isdigit()]) >= 5
 
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(guide), os.environ.get("PYTHONPATH", "")]))
-    resumed = kill_when_then_resume(schedule, guide / "runs/killed", some_saved, env=env)
+    def a_saved_trial(out):
+        return min((p for p in saved.glob("*.json") if p.stem.isdigit()), key=lambda p: int(p.stem))
+
+    resumed = kill_when_then_resume(schedule, guide / "runs/killed", some_saved, env=env, reads=a_saved_trial)
     expected = json.loads((guide / "runs/reference/summary.json").read_text())
     assert without_timing(resumed) == without_timing(expected)
 

@@ -49,7 +49,10 @@ def test_a_run_killed_mid_phase_resumes_its_finished_trials_to_the_uninterrupted
     def ten_trials_saved(out):
         return saved.is_dir() and len([p for p in saved.glob("*.json") if p.stem.isdigit()]) >= 10
 
-    resumed = kill_when_then_resume(path, tmp_path / "killed", ten_trials_saved)
+    def a_saved_trial(out):
+        return min((p for p in saved.glob("*.json") if p.stem.isdigit()), key=lambda p: int(p.stem))
+
+    resumed = kill_when_then_resume(path, tmp_path / "killed", ten_trials_saved, reads=a_saved_trial)
     assert json.dumps(without_timing(resumed), sort_keys=True) == json.dumps(without_timing(reference), sort_keys=True)
     assert not (tmp_path / "killed" / "checkpoints").exists()  # removed with the summary written
 

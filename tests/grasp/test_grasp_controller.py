@@ -54,6 +54,7 @@ def world():
 @pytest.mark.parametrize("family", ["cylinder", "rectangular_prism", "triangular_prism"])
 @pytest.mark.parametrize("labels", [("T", "1"), ("T", "1", "2")])
 def test_controllers_descend_eps_in_dart(world, family, labels):
+    """In nearly every trial the controller ends with eps strictly below where it began."""
     from controlbasis_plugins.dart.objects import sample_object
 
     rng = np.random.default_rng(7)
@@ -70,8 +71,7 @@ def test_controllers_descend_eps_in_dart(world, family, labels):
         while controller.status is Status.RUNNING and world.probes < 50:
             controller.step(world)
         end = controller.residual(world)
-        lowered += end is not None and end <= start
-        assert controller.status in (Status.CONVERGED, Status.FAILED, Status.RUNNING)
+        lowered += end is not None and end < start  # strictly: a controller that never moves lowers nothing
         assert all(len(o) == 2 and math.isfinite(o[0]) and math.isfinite(o[1]) for o in controller.observations)
     assert lowered >= trials - 2, f"eps rose in {trials - lowered} of {trials} trials"
 

@@ -67,12 +67,32 @@ def test_malformed_graphml_raises_model_error(tmp_path):
     graph.save_graphml(path)
     with pytest.raises(ModelError, match="positive integer count"):
         ContextGraph.load_graphml(path)
+    graph = fig5_graph()
+    graph.graph.nodes["B"]["visits"] = -1
+    graph.save_graphml(path)
+    with pytest.raises(ModelError, match=r"node 'B': need integer visits and starts"):
+        ContextGraph.load_graphml(path)
+    graph = fig5_graph()
+    del graph.graph.graph["controller"]
+    graph.save_graphml(path)
+    with pytest.raises(ModelError, match="not a directed context graph with a 'controller' attribute"):
+        ContextGraph.load_graphml(path)
 
 
 def test_layout_puts_later_patterns_further_right():
     position = fig5_graph().layout()
     assert position["A"][0] < position["B"][0] < position["B,C"][0] < position["C"][0]
     assert position["C"][0] == position["D"][0] and position["C"] != position["D"]
+
+
+def test_layout_of_one_big_cycle_is_a_circle():
+    """Patterns that all reach each other have no order: they are laid out on a circle."""
+    graph = ContextGraph("T1")
+    graph.record(["A", "B", "C", "D", "E", "A"])
+    position = graph.layout()
+    assert sorted(position) == ["A", "B", "C", "D", "E"]
+    np.testing.assert_allclose([np.hypot(*xy) for xy in position.values()], 2.0)
+    assert len({tuple(np.round(xy, 9)) for xy in position.values()}) == 5
 
 
 def test_draw_writes_a_png(tmp_path):

@@ -105,6 +105,7 @@ def test_observation_outside_every_domain_changes_nothing():
     before = estimator.posterior
     assert estimator.update([0.4, -0.01]) == {0}
     np.testing.assert_array_equal(estimator.posterior, before)
+    assert estimator.n_observations == 1  # only the observation inside a domain was folded in
 
 
 def test_when_no_model_passes_the_top_one_is_the_pattern():
@@ -117,6 +118,7 @@ def test_prior_shifts_the_posterior_and_reset_restores_it():
     estimator = MembershipEstimator([A, B], threshold=0.2, prior=[3.0, 1.0])
     np.testing.assert_allclose(estimator.posterior, [0.75, 0.25])
     estimator.update([1.0, -0.4])
+    assert estimator.n_observations == 1 and estimator.pattern == {0}
     estimator.reset()
     np.testing.assert_allclose(estimator.posterior, [0.75, 0.25])
     assert estimator.pattern == frozenset() and estimator.n_observations == 0
@@ -153,6 +155,21 @@ def test_a_hazard_bounds_how_long_old_evidence_holds_the_pattern():
     assert probes_to_switch(MembershipEstimator([a, b], threshold=0.5, hazard=0.3)) == 1
     sticky = probes_to_switch(MembershipEstimator([a, b], threshold=0.5, floor=1e-300))
     assert sticky is None or sticky > 10
+
+
+def test_the_hazard_mixes_the_prior_in_with_weight_h_before_each_observation():
+    """With hazard h the prediction step is (1 - h) posterior + h prior, then Bayes' rule."""
+    h, prior = 0.3, np.array([0.25, 0.75])
+    estimator = MembershipEstimator([A, B], threshold=0.2, prior=[1.0, 3.0], hazard=h)
+    posterior = prior.copy()
+    # observations about halfway between A's and B's predictions: no model reaches the floor
+    for e, shift in ((0.65, 0.001), (0.7, -0.002), (0.8, 0.0015)):
+        o = [e, 0.5 * (A.predict(e) + B.predict(e)) + shift]
+        likelihood = np.array([membership(A, o), membership(B, o)])
+        posterior = ((1 - h) * posterior + h * prior) * likelihood
+        posterior /= posterior.sum()
+        estimator.update(o)
+        np.testing.assert_allclose(estimator.posterior, posterior, rtol=1e-9)
 
 
 def test_update_is_fast_enough_for_every_probe():

@@ -42,6 +42,37 @@ def test_fit_recovers_known_dynamics_from_noisy_segments(K, eps0):
     assert (model.controller, model.n_points, model.tag) == ("T1", 40, "box")
 
 
+def test_sigma2_is_the_unbiased_residual_variance_and_the_domain_its_widened_range():
+    """sigma2 = SSR / (n - 2) of the line fit; the domain reaches max(DOMAIN_MARGIN x range,
+    2 sigma) past the observed eps on each side."""
+    from controlbasis_plugins.haptic.models import DOMAIN_MARGIN
+
+    rng = np.random.default_rng(12)
+    for eps_start, noise, margin_decides in ((1.5, 0.003, True), (0.25, 0.02, False)):
+        obs = epoch(rng, 0.3, 0.2, eps_start=eps_start, n=12, noise=noise)
+        model = fit_model(obs, "T1")
+        assert (DOMAIN_MARGIN * np.ptp(obs[:, 0]) > 2 * np.sqrt(model.sigma2)) == margin_decides
+        design = np.column_stack([np.ones(len(obs)), obs[:, 0]])
+        coefficients, *_ = np.linalg.lstsq(design, obs[:, 1], rcond=None)
+        ssr = float(np.sum((obs[:, 1] - design @ coefficients) ** 2))
+        assert model.sigma2 == pytest.approx(ssr / (len(obs) - 2), rel=1e-9)
+        gap = max(DOMAIN_MARGIN * np.ptp(obs[:, 0]), 2 * np.sqrt(model.sigma2))
+        assert model.domain == pytest.approx((obs[:, 0].min() - gap, obs[:, 0].max() + gap), rel=1e-12)
+
+
+def test_a_stationary_epoch_needs_its_mean_rate_within_three_standard_errors():
+    """Every eps alike: a stationary model when the mean eps_dot is within three standard
+    errors of zero, None (a drift with no equilibrium) beyond."""
+    wiggle = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0]) * 0.01  # std 0.01, mean 0
+    standard_error = 0.01 / np.sqrt(len(wiggle))
+    for errors, fitted in ((2.5, True), (3.5, False)):
+        obs = np.column_stack([np.full(len(wiggle), 0.4), wiggle + errors * standard_error])
+        model = fit_model(obs, "T2")
+        assert (model is not None) == fitted, errors
+        if fitted:
+            assert (model.K, model.eps0) == (0.0, 0.4)
+
+
 def test_noise_free_fit_is_exact_and_floored():
     model = fit_model(epoch(None, 0.25, 0.1, 1.0, n=10), "T12")
     assert model.K == pytest.approx(0.25) and model.eps0 == pytest.approx(0.1)
@@ -125,6 +156,10 @@ def test_build_save_load_round_trip(tmp_path):
         (lambda d: d["models"][0].update(n_points=1.5), "n_points"),
         (lambda d: d.update(version=99), "version"),
         (lambda d: d.update(datasets={"T1": -1}), "datasets"),
+        # JSON's true is no count, though Python's True == 1
+        (lambda d: d["models"][0].update(n_points=True), r"models\[0\]\.n_points: expected a positive integer"),
+        (lambda d: d.update(fitted={"T1": True}), "fitted: expected an object of non-negative integers"),
+        (lambda d: d["models"][0].update(tag=3), r"models\[0\]\.tag: expected a string or null"),
     ],
 )
 def test_malformed_model_files_raise_model_error(tmp_path, corrupt, message):
@@ -135,6 +170,14 @@ def test_malformed_model_files_raise_model_error(tmp_path, corrupt, message):
     path.write_text(json.dumps(data))
     with pytest.raises(ModelError, match=message):
         ModelSet.load(path)
+
+
+def test_tags_must_match_the_epochs_one_for_one():
+    """build_models refuses tags that are not one per epoch rather than tagging the wrong ones."""
+    rng = np.random.default_rng(2)
+    epochs = [epoch(rng, 0.3, 0.2, 1.5, noise=0.002) for _ in range(3)]
+    with pytest.raises(ModelError, match=r"build_models: 2 tags for 3 epochs of 'T1'"):
+        build_models({"T1": epochs}, delta=0.5, tags={"T1": ["box", "cyl"]})
 
 
 def test_unparsable_model_file_raises_model_error(tmp_path):

@@ -55,9 +55,18 @@ def test_the_readme_plugin_section_runs_as_written(tmp_path):
 
 
 def test_the_readme_embedding_snippet_runs(monkeypatch):
+    """The snippet runs, its session ends where the comments say: the controllers listed
+    enabled first, a convergence, then the next stage."""
     snippet = next(b for b in blocks("python") if "kernel.session(schedule)" in b)
     monkeypatch.chdir(Path(__file__).parents[2])
-    exec(compile(snippet, "README.md", "exec"), {})  # the README's own code, not a file read at run time
+    namespace: dict = {}
+    exec(compile(snippet, "README.md", "exec"), namespace)  # the README's own code, not a file read at run time
+    schedule, session = namespace["schedule"], namespace["session"]
+    listed = re.findall(r"'([^']+)'", re.search(r"enabled_controllers\(\)\s+# \[(.*)\]", snippet)[1])
+    assert listed  # the comment shows some
+    assert namespace["kernel"].session(schedule).enabled_controllers()[: len(listed)] == listed
+    assert session.log == ["start:grasp(T,1)", "converged:grasp(T,1)", schedule.stages[0].end_event]
+    assert session.stage == schedule.stages[1].name
 
 
 def test_the_readme_schedule_checks(tmp_path):

@@ -135,11 +135,19 @@ def test_a_new_run_leaves_nothing_of_the_run_before_to_resume(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         attempt(1)
     (out / "analysis.csv").write_text("mine too")  # a file of the user's, added between runs
+    assert (out / "checkpoints" / "p2").is_dir()  # seed 1's phase 2, begun
     kill_in["phase"] = "p1"
     with pytest.raises(KeyboardInterrupt):
         attempt(2)
+    assert not (out / "checkpoints" / "p2").exists()  # the new run removed seed 1's checkpoints
     kill_in.clear()
     assert attempt(2, resume=True)["values"] == [200, 201, 202, 200, 201, 202]
+    assert not (out / "checkpoints").exists()  # a finished run leaves no checkpoints
+    kill_in["phase"] = "p2"
+    with pytest.raises(KeyboardInterrupt):
+        attempt(3)
+    assert not (out / "summary.json").exists()  # seed 2's summary is not left beside seed 3's run
+    kill_in.clear()
     assert attempt(3)["values"][0] == 300
     assert (out / "my_notes.md").read_text() == "mine" and (out / "analysis.csv").read_text() == "mine too"
 

@@ -91,6 +91,12 @@ def test_good_schedule_synthesises(tmp_path):
          r"learning\.sample_average: .*boolean \(got 1\)$"),
         ('controllers = ["squeeze(L,R)"]', 'controllers = ["squeeze(L,Q)"]',
          r"stages\[1\]\.controllers\[0\]: no controller .* matches 'squeeze\(L,Q\)' \(did you mean 'squeeze\(L,R\)'\?\)"),
+        # '[' in a controller pattern is literal, not a character class (glob '[LR]' would match 'L')
+        ('controllers = ["squeeze(L,R)"]', 'controllers = ["squeeze([LR],R)"]',
+         r"stages\[1\]\.controllers\[0\]: no controller .* matches 'squeeze\(\[LR\],R\)'"),
+        # every pattern of a precedes rule's 'then' is checked, not only the first
+        ("count = 1\n", 'count = 1\n\n[[rules]]\nkind = "precedes"\nfirst = "press(L)"\nthen = ["press(R)", "sqeeze(*)"]\n',
+         r"s\.toml: rules\[1\]\.then\[1\]: no controller .* matches 'sqeeze\(\*\)'"),
         ('objects = ["test_block"]', 'objects = ["test_blok"]', r"objects\[0\]: unknown object family 'test_blok' \(did you mean 'test_block'\?\)"),
         ("until = { trials = 5 }\n", "", r"s\.toml: stages\[0\]: stage 'first' is not the last, so it needs 'until'$"),
         (f'robot = "{ROBOT}"', 'robot = "twofingre"', r"robot: .*unknown robot 'twofingre'"),

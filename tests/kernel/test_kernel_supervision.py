@@ -26,17 +26,45 @@ def session(hand, rules, stages=None):
 
 
 def test_without_rules_controllers_may_run_together(hand):
+    """Without rules a second controller may start while the first still runs."""
     run = session(hand, [])
     run.activate("squeeze(A,B)")
-    # Nothing forbids a second controller: the session switches (stop + start).
+    # Nothing forbids a second controller: the session switches (stop + start) ...
     assert "squeeze(A,C)" in run.enabled_controllers()
+    # ... and the supervisor also lets it start beside the running one, without a stop.
+    assert "start:squeeze(A,C)" in run.executor.enabled()
+    run.executor.observe("start:squeeze(A,C)")
+    assert "start:squeeze(B,C)" in run.executor.enabled()  # even a third
 
 
 def test_max_running_and_switching_stop_first(hand):
+    """max_running 1: no second start while one runs; the session switches by stopping first."""
     run = session(hand, [{"kind": "max_running", "count": 1}])
     run.activate("squeeze(A,B)")
+    assert not any(e.startswith("start:") for e in run.executor.enabled())  # only a stop may come first
     run.activate("squeeze(A,B,C)")
     assert run.log[-2:] == ["stop:squeeze(A,B)", "start:squeeze(A,B,C)"]
+
+
+def test_max_running_two_allows_a_pair_but_not_a_third(hand):
+    """max_running 2: a second controller starts beside the first, a third does not."""
+    run = session(hand, [{"kind": "max_running", "count": 2}])
+    run.executor.observe("start:squeeze(A,B)")
+    assert "start:squeeze(A,C)" in run.executor.enabled()
+    run.executor.observe("start:squeeze(A,C)")
+    assert not any(e.startswith("start:") for e in run.executor.enabled())
+    run.executor.observe("stop:squeeze(A,B)")
+    assert "start:squeeze(B,C)" in run.executor.enabled()
+
+
+def test_a_converged_controller_starts_again(hand):
+    """A controller that converged may be started again without a stop (its plant's
+    converged -start-> running), under max_running 1 too."""
+    run = session(hand, [{"kind": "max_running", "count": 1}])
+    run.activate("squeeze(A,B)")
+    run.converged("squeeze(A,B)")
+    assert run.activate("squeeze(A,B)") == []
+    assert run.log == ["start:squeeze(A,B)", "converged:squeeze(A,B)", "start:squeeze(A,B)"]
 
 
 def test_min_engaged_for_release(hand):
@@ -77,3 +105,7 @@ def test_exclusive_effectors(hand):
     assert "start:squeeze(A,C)" not in enabled and "start:squeeze(B,C)" not in enabled
     run.executor.observe("converged:squeeze(A,B)")
     assert "start:squeeze(A,C)" in run.executor.enabled()
+    # Converged, (A,B) holds A no longer: (A,C) takes it, and (A,B) may still be stopped.
+    run.executor.observe("start:squeeze(A,C)")
+    assert "stop:squeeze(A,B)" in run.executor.enabled()
+    assert "start:squeeze(A,B)" not in run.executor.enabled()  # but not restarted while (A,C) holds A

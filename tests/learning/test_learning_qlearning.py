@@ -147,28 +147,35 @@ def test_json_round_trip_gives_identical_choices():
 
 
 @pytest.mark.parametrize(
-    "corrupt",
+    "corrupt, reason",
     [
-        lambda d: d.update(format="other"),
-        lambda d: d.update(alpha=2.0),
-        lambda d: d["schedule"].pop("t0"),
-        lambda d: d.update(q={"0": {'"left"': "high"}}),
-        lambda d: d.update(visits={"0": {'"left"': -1}}),
-        lambda d: d.update(double="false"),  # a string is not a boolean, though bool("false") is True
-        lambda d: d.update(sample_average=1),
-        lambda d: d.update(alpha=True),
-        lambda d: d["schedule"].update(t0=float("inf")),
-        lambda d: d.update(colour="red"),
-        lambda d: d.update(visits={}),  # sample averages: a value without its count restarts at step 1
-        lambda d: d.update(twin_q={"0": {'"left"': 0.5}}),  # a twin table for a learner that is not double
+        (lambda d: d.update(format="other"), "not a controlbasis.qlearner checkpoint"),
+        (lambda d: d.update(alpha=2.0), r"bad parameters: need 0 < alpha <= 1"),
+        (lambda d: d["schedule"].pop("t0"), r"bad parameters: .*'t0'"),
+        (lambda d: d.update(q={"0": {'"left"': "high"}}), r"'q' must map state keys to \{action key: float\}"),
+        (lambda d: d.update(visits={"0": {'"left"': -1}}), r"'visits' must map state keys to \{action key: int\}"),
+        # a negative count on a pair with no value: only the count check can catch it
+        (lambda d: d.update(visits={"0": {'"left"': 1, '"right"': -1}}), r"'visits' must map"),
+        # a string is not a boolean, though bool("false") is True
+        (lambda d: d.update(double="false"), r"'double' must be true or false, got 'false'"),
+        (lambda d: d.update(sample_average=1), r"'sample_average' must be true or false, got 1"),
+        (lambda d: d.update(alpha=True), "the learning parameters must be finite numbers"),
+        (lambda d: d["schedule"].update(t0=float("inf")), "the learning parameters must be finite numbers"),
+        (lambda d: d.update(colour="red"), "unknown key 'colour'"),
+        # sample averages: a value without its count restarts at step 1
+        (lambda d: d.update(visits={}), r"'q' has a value of state '0' with no visit counted"),
+        # a twin table for a learner that is not double
+        (lambda d: d.update(twin_q={"0": {'"left"': 0.5}}), "'twin_q' is only for a double learner"),
     ],
 )
-def test_malformed_checkpoints_raise_model_error(corrupt):
+def test_malformed_checkpoints_raise_model_error(corrupt, reason):
+    """Each kind of corruption is refused, by the check meant for it (its message)."""
     learner = QLearner(0.3, GAMMA, BoltzmannSchedule(0.5), sample_average=True)
     learner.update(0, "left", 0.8, None, [], terminal=True)
     data = learner.to_json()
+    QLearner.from_json(json.loads(json.dumps(data)))  # uncorrupted, it loads
     corrupt(data)
-    with pytest.raises(ModelError):
+    with pytest.raises(ModelError, match=reason):
         QLearner.from_json(data)
 
 
@@ -272,6 +279,17 @@ def test_double_q_alternates_tables_and_values_the_other_tables_choice():
     learner.update("s", "a", 0.0, "t", ["x", "y"], terminal=False)
     assert learner.twin["\"s\""]["\"a\""] == pytest.approx(0.4)
     assert learner.visits["\"s\""]["\"a\""] == 2
+
+
+def test_double_q_sample_averages_count_each_tables_own_updates():
+    """With double and sample_average, each table's n-th update of a pair steps 1/n of its
+    own updates: the first table averages the odd targets, the second the even ones."""
+    learner = QLearner(0.1, 1.0, BoltzmannSchedule(0.5), sample_average=True, double=True)
+    for reward in (1.0, 0.0, 0.5, 1.0):
+        learner.update("s", "a", reward, None, [], terminal=True)
+    assert learner.table['"s"']['"a"'] == 0.75  # mean of 1.0 and 0.5
+    assert learner.twin['"s"']['"a"'] == 0.5  # mean of 0.0 and 1.0
+    assert learner.q("s", "a") == 0.625 and learner.visits['"s"']['"a"'] == 4
 
 
 def test_double_q_removes_the_maximisation_bias():

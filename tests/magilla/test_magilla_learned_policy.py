@@ -13,8 +13,9 @@ def test_reach_then_the_learned_policy_grasps(tmp_path, monkeypatch):
     summary = run(path, tmp_path / "magilla")
     assert summary["grasp_policy"] == "learned policy of barrett" and summary["grasp_controller"] is None
     assert summary["grasp"]["n"] == 3
-    for trial in summary["trials_detail"]:
-        if trial["reach_status"] == "converged":
-            assert trial["grasp_status"] == "policy" and trial["controllers"]
-            assert all(c.startswith("grasp(") for c in trial["controllers"])
+    reached = [trial for trial in summary["trials_detail"] if trial["reach_status"] == "converged"]
+    assert reached, "no reach converged: the learned policy was never asked to grasp"
+    for trial in reached:
+        assert trial["grasp_status"] == "policy" and trial["controllers"]
+        assert all(c.startswith("grasp(") for c in trial["controllers"])
     assert Path(tmp_path / "magilla" / "figures" / "magilla_end.png").exists()

@@ -58,6 +58,18 @@ def test_paired_statistics_over_the_common_seeds(tmp_path):
     ]
 
 
+def test_seeds_of_one_side_only_are_named_and_identical_schedules_said_so(tmp_path):
+    """A seed finished in one folder only is left out and named, on whichever side it is;
+    two folders of the same schedule say so."""
+    a = _sweep_folder(tmp_path, "a", A, {"trials": {"training": 1600}, "name": "x"})
+    b = _sweep_folder(tmp_path, "b", B, {"trials": {"training": 1600}, "name": "x"})
+    swapped = compare.compare_sweeps(b, a)
+    assert (swapped["only_a"], swapped["only_b"], swapped["schedule_changes"]) == ([5], [], [])
+    lines = compare.format_table(swapped).splitlines()
+    assert "only in A (left out): 5" in lines and "schedules: identical" in lines
+    assert "only in B (left out): 5" in compare.format_table(compare.compare_sweeps(a, b)).splitlines()
+
+
 def test_patterns_seeds_and_the_table(tmp_path):
     extra = {s: {"timing": {"wall_s": 10.0 + s}} for s in A}
     a = _sweep_folder(tmp_path, "a", A, extra=extra)

@@ -52,17 +52,28 @@ def test_a_resumed_map_runs_only_the_missing_tasks_and_equals_an_uninterrupted_o
 
 
 def test_without_resume_saved_results_are_discarded(tmp_path):
-    resumable_map(trial, range(3), tmp_path / "run", resume=False)
+    """Without resume every task runs again and the folder keeps nothing of the earlier run,
+    not even the results of tasks the new map does not have."""
+    resumable_map(trial, range(5), tmp_path / "run", resume=False)
     CALLS.clear()
     resumable_map(trial, range(3), tmp_path / "run", resume=False)
     assert CALLS == [0, 1, 2]
+    held = sorted(p.name for p in (tmp_path / "run").iterdir())
+    assert held == ["0.json", "0.npz", "1.json", "1.npz", "2.json", "2.npz", "tasks.json"]
 
 
 def test_a_local_pool_saves_and_resumes_the_same_results(tmp_path):
+    """A pool's results are saved; resumed, none runs again (the workers' CALLS are not this
+    process's, so a result rewritten is how a rerun would show: its file replaced)."""
     pooled = resumable_map(trial, range(6), tmp_path / "run", ExecutorConfig("local", 2), resume=False)
-    CALLS.clear()
+
+    def files():
+        return {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in (tmp_path / "run").iterdir()}
+
+    before = files()
+    assert {f"{i}.json" for i in range(6)} <= set(before)
     again = resumable_map(trial, range(6), tmp_path / "run", ExecutorConfig("local", 2), resume=True)
-    assert CALLS == []
+    assert files() == before  # nothing rewritten: no task ran again
     assert [r["score"] for r in again] == [r["score"] for r in pooled] == [trial(i)["score"] for i in range(6)]
 
 

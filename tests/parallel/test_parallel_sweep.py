@@ -37,6 +37,14 @@ def test_parse_seeds_rejects_bad_input(text, message):
         sweep.parse_seeds(text)
 
 
+@pytest.mark.parametrize("seeds", [[], [0, 0], [-1, 2]])
+def test_run_sweep_refuses_seeds_that_are_not_distinct_and_non_negative(native_schedule, tmp_path, seeds):
+    """run_sweep checks its seeds itself (a program may call it without parse_seeds)."""
+    with pytest.raises(ControlBasisError, match=r"a sweep needs distinct non-negative seeds"):
+        sweep.run_sweep(load_schedule(native_schedule), seeds, tmp_path / "sweep", progress=False)
+    assert not (tmp_path / "sweep").exists()
+
+
 def test_aggregate_every_numeric_leaf():
     summaries = [
         {"seed": 0, "a": {"x": 1.0, "flag": True, "name": "s"}, "b": 2, "timing": {"wall_s": 3.0}, "figures": ["f.png"]},
@@ -117,9 +125,9 @@ def test_seeds_run_serially_inside_workers_and_a_lone_seed_gets_the_executor(nat
     import controlbasis.runner
     from controlbasis.artifacts import write_json
 
-    def record_executor(kernel, schedule, out, *, seed, executor, **_):
+    def record_executor(kernel, schedule, out, *, seed, executor, resume, **_):
         write_json(out / "summary.json", {"schedule": schedule.name, "seed": seed, "executor": executor.to_json(),
-                                          "pid": os.getpid()})
+                                          "pid": os.getpid(), "resume": resume})
         return out / "summary.json"
 
     monkeypatch.setattr(controlbasis.runner, "run_schedule", record_executor)  # forked workers inherit it
@@ -128,6 +136,7 @@ def test_seeds_run_serially_inside_workers_and_a_lone_seed_gets_the_executor(nat
     for seed in (0, 1):
         summary = json.loads((tmp_path / f"seed_{seed}" / "summary.json").read_text())
         assert summary["executor"]["kind"] == "serial" and summary["pid"] != os.getpid()
+        assert summary["resume"] is True  # a seed killed mid-run continues from its checkpoints
     sweep.run_sweep(schedule, [0, 1, 2], tmp_path, pool, progress=False)
     lone = json.loads((tmp_path / "seed_2" / "summary.json").read_text())
     assert lone["executor"] == pool.to_json() and lone["pid"] == os.getpid()
