@@ -8,15 +8,14 @@ import sys
 
 import numpy as np
 import pytest
+import ray  # in the test extra: a broken install fails here rather than skipping the file
 
-ray = pytest.importorskip("ray")
-
-from controlbasis.errors import ControlBasisError  # noqa: E402
-from controlbasis.parallel import ExecutorConfig, map_tasks  # noqa: E402
-from controlbasis.kernel import Kernel  # noqa: E402
-from controlbasis.runner import run_schedule  # noqa: E402
-from controlbasis.schedule import load_schedule  # noqa: E402
-from controlbasis.sweep import run_sweep  # noqa: E402
+from controlbasis.errors import ControlBasisError
+from controlbasis.kernel import Kernel
+from controlbasis.parallel import ExecutorConfig, map_tasks
+from controlbasis.runner import run_schedule
+from controlbasis.schedule import load_schedule
+from controlbasis.sweep import run_sweep
 
 # Ray workers are fresh interpreters that cannot import a test module by name.
 ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
