@@ -108,6 +108,29 @@ def test_wrap_around_cluster_is_one_component():
     assert mixture.n_components == 1 and circular_distance(mixture.means[0], math.pi) < 0.05
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_a_component_on_one_angle_is_not_a_candidate(seed):
+    # Five angles near 0.1 and one at 1.77: with K = 2 the second component sits on 1.77
+    # alone at the kappa cap, and its likelihood gain beats ICL's penalty.
+    theta = np.array([0.107, -0.03, -0.122, 1.77, 0.527, 0.217])
+    plain = select_mixture(theta, 3, np.random.default_rng(seed), min_component_support=0.0)
+    assert plain.n_components == 2 and np.sort(plain.support(theta)) == pytest.approx([1.0, 5.0], abs=1e-3)
+    assert plain.kappas.max() == KAPPA_MAX
+    mixture = select_mixture(theta, 3, np.random.default_rng(seed))
+    assert mixture.n_components == 1 and mixture.kappas[0] < 10.0
+    # Two clusters of three are two components still.
+    pairs = np.array([0.1, 0.15, 0.2, 2.0, 2.1, 2.2])
+    two = select_mixture(pairs, 3, np.random.default_rng(seed))
+    assert two.n_components == 2 and two.support(pairs) == pytest.approx([3.0, 3.0], abs=1e-3)
+
+
+def test_support_sums_responsibilities_over_members():
+    m = VonMisesMixture([0.5, 0.5], [0.3, -1.5], [20.0, 20.0])
+    theta = wrap_angle(np.array([0.3, 0.3 + np.pi, -1.5]))
+    np.testing.assert_allclose(m.support(theta), m.responsibilities(theta).sum(axis=0))
+    np.testing.assert_allclose(m.support(theta, np.array([2, 2, 1])), [2.0, 1.0], atol=1e-6)
+
+
 def test_icl_is_complete_log_likelihood_minus_penalty():
     m = VonMisesMixture(np.array([0.3, 0.7]), np.array([0.0, 2.0]), np.array([5.0, 10.0]))
     theta = np.array([0.1, -0.2, 1.9, 2.2, 2.0])

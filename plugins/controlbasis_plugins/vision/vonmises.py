@@ -26,6 +26,9 @@ from controlbasis.errors import ModelError
 #: 1000 is a circular standard deviation of about 1.8 degrees, finer than any orientation
 #: the filters measure.
 KAPPA_MAX = 1000.0
+#: Smallest effective support ``sum_i tau_ik`` of a component :func:`select_mixture` accepts:
+#: one angle alone is the degenerate maximum of the likelihood, not a mode.
+MIN_COMPONENT_SUPPORT = 2.0
 _LOG_2PI = math.log(2.0 * math.pi)
 
 
@@ -132,6 +135,14 @@ class VonMisesMixture:
         """Posterior component probabilities ``tau_ik``, shape ``(n, K)``."""
         comp = self.component_log_densities(theta)
         return np.exp(comp - _logsumexp_rows(comp)[:, None])
+
+    def support(self, theta: np.ndarray, orders: np.ndarray | None = None) -> np.ndarray:
+        """Effective support ``n_k = sum_i tau_ik`` of each component, shape ``(K,)``; with
+        *orders*, ``tau_ik`` sums over the observation's members."""
+        sym = _Symmetric(_validate_angles(theta), orders)
+        joint = sym.log_joint(self.weights, self.means, self.kappas)
+        tau = np.exp(joint - sym.logsumexp(joint)[sym.group][:, None])
+        return tau.sum(axis=0)
 
     def hard_assignments(self, theta: np.ndarray, orders: np.ndarray | None = None) -> np.ndarray:
         """``z_i = argmax_k tau_ik``; with *orders*, the component of each observation's most
@@ -340,9 +351,19 @@ def select_mixture(
     restarts: int = 4,
     max_iter: int = 200,
     kappa_max: float = KAPPA_MAX,
+    min_component_support: float = MIN_COMPONENT_SUPPORT,
 ) -> VonMisesMixture:
     """Fit K = 1..min(k_max, n) and return the mixture of highest ICL (ties: smaller K);
-    *orders* as in :func:`fit_vonmises_mixture`."""
+    *orders* as in :func:`fit_vonmises_mixture`.
+
+    A K > 1 whose fit has a component of effective support (:meth:`VonMisesMixture.support`)
+    below *min_component_support* is not a candidate (a degenerate fit, refused as mclust
+    refuses singular ones): the likelihood is unbounded as a component shrinks onto one
+    angle, and the kappa cap bounds its gain only at about 4.3 nats, more than ICL charges
+    for the component's parameters on up to 17 angles. A component on two near-identical
+    angles also ends at the cap, with support just under 2. K = 1 is always a candidate;
+    0 admits every K. The generator is consumed as without the rule.
+    """
     theta = _validate_angles(theta)
     if not (isinstance(k_max, int) and k_max >= 1):
         raise ModelError(f"k_max must be an integer >= 1, got {k_max!r}")
@@ -351,6 +372,8 @@ def select_mixture(
         mixture = fit_vonmises_mixture(
             theta, k, rng, orders=orders, restarts=restarts, max_iter=max_iter, kappa_max=kappa_max
         )
+        if k > 1 and mixture.support(theta, orders).min() < min_component_support:
+            continue
         score = icl(theta, mixture, orders)
         if score > best_score:
             best, best_score = mixture, score
