@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 
@@ -17,3 +22,36 @@ def alive(pid: int) -> bool:
             return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
     except FileNotFoundError:  # ended meanwhile, or no /proc: os.kill found it
         return Path(f"/proc/{pid}").exists() or not Path("/proc").is_dir()
+
+
+@contextlib.contextmanager
+def pool_program(folder: Path, program: str, **popen):
+    """Run *program* (Python source) in a new session with a folder argument, in which each
+    pool worker it starts writes a file named by its pid; yield ``(process, workers)``
+    once two workers have, and kill whatever is left at the end."""
+    pids = folder / "pids"
+    pids.mkdir()
+    (folder / "program.py").write_text(program)
+    process = subprocess.Popen([sys.executable, str(folder / "program.py"), str(pids)], start_new_session=True,
+                               **popen)
+    try:
+        deadline = time.monotonic() + 30
+        while len(list(pids.iterdir())) < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        workers = [int(p.name) for p in pids.iterdir()]
+        assert len(workers) == 2, "the workers did not start"
+        yield process, workers
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+        for pid in (int(p.name) for p in pids.iterdir()):
+            if alive(pid):
+                os.kill(pid, signal.SIGKILL)
+
+
+def all_gone(pids: list[int], timeout: float) -> bool:
+    """Whether every process of *pids* has ended within *timeout* seconds."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and any(alive(pid) for pid in pids):
+        time.sleep(0.05)
+    return not any(alive(pid) for pid in pids)

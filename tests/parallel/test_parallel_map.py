@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from processes import alive
+from processes import all_gone, pool_program
 
 from controlbasis.errors import ControlBasisError
 from controlbasis.parallel import ExecutorConfig, add_executor_arguments, executor_from_args, in_worker, map_tasks
@@ -154,32 +154,10 @@ if __name__ == "__main__":
 def test_workers_leave_when_their_parent_is_killed_outright(tmp_path):
     """SIGKILL leaves the parent no chance to end its pool: the workers notice it is gone
     and leave, where they used to finish their task and then wait for work forever."""
-    import signal
-    import subprocess
-
     from controlbasis.parallel import PARENT_POLL_S
 
-    pids = tmp_path / "pids"
-    pids.mkdir()
-    (tmp_path / "orphan.py").write_text(ORPHAN_PROGRAM)
-    process = subprocess.Popen([sys.executable, str(tmp_path / "orphan.py"), str(pids)], start_new_session=True)
-    workers = []
-    try:
-        deadline = time.monotonic() + 30
-        while len(list(pids.iterdir())) < 2 and time.monotonic() < deadline:
-            time.sleep(0.05)
-        workers = [int(p.name) for p in pids.iterdir()]
-        assert len(workers) == 2, "the workers did not start"
+    with pool_program(tmp_path, ORPHAN_PROGRAM) as (process, workers):
         process.kill()
         process.wait(timeout=10)
-        deadline = time.monotonic() + 10 * PARENT_POLL_S + 5
-        while time.monotonic() < deadline and any(alive(pid) for pid in workers):
-            time.sleep(0.05)
-        assert not any(alive(pid) for pid in workers)
-    finally:
-        if process.poll() is None:
-            process.kill()
-        for pid in workers:
-            if alive(pid):
-                os.kill(pid, signal.SIGKILL)
+        assert all_gone(workers, timeout=10 * PARENT_POLL_S + 5)
 

@@ -7,12 +7,10 @@ import json
 import os
 import statistics
 import sys
-import time
-from pathlib import Path
 
 import pytest
 
-from processes import alive
+from processes import all_gone, pool_program
 
 from controlbasis import sweep
 from controlbasis.errors import ControlBasisError
@@ -215,30 +213,12 @@ def test_kill_ends_the_workers_with_the_command(tmp_path):
     import signal
     import subprocess
 
-    pids = tmp_path / "pids"
-    pids.mkdir()
-    (tmp_path / "kill.py").write_text(KILL_PROGRAM)
-    process = subprocess.Popen([sys.executable, str(tmp_path / "kill.py"), str(pids)], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True, start_new_session=True)
-    try:
-        deadline = time.monotonic() + 30
-        while len(list(pids.iterdir())) < 2 and time.monotonic() < deadline:
-            time.sleep(0.05)
-        workers = [int(p.name) for p in pids.iterdir()]
-        assert workers, "no worker started"
+    with pool_program(tmp_path, KILL_PROGRAM, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                      text=True) as (process, workers):
         process.send_signal(signal.SIGTERM)  # the parent alone, as `kill PID` does
         _, err = process.communicate(timeout=20)
         assert process.returncode == 143 and "controlbasis: terminated" in err, err
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline and any(alive(pid) for pid in workers):
-            time.sleep(0.05)
-        assert not any(alive(pid) for pid in workers)
-    finally:
-        if process.poll() is None:
-            os.killpg(process.pid, signal.SIGKILL)
-        for pid in (int(p.name) for p in pids.iterdir()):
-            if alive(pid):
-                os.kill(pid, signal.SIGKILL)
+        assert all_gone(workers, timeout=10)
 
 
 def test_a_finished_seed_of_other_settings_is_not_reused(reduced_native, tmp_path):
