@@ -24,14 +24,30 @@ def alive(pid: int) -> bool:
         return Path(f"/proc/{pid}").exists() or not Path("/proc").is_dir()
 
 
+#: What :func:`pool_program` puts before a program: ``slow``, a pool task that writes a
+#: file named by its worker's pid and then sleeps for a minute.
+POOL_PROGRAM_HEADER = """
+import os, sys, time
+from pathlib import Path
+from controlbasis.parallel import ExecutorConfig, map_tasks
+
+PIDS = Path(sys.argv[1])
+
+def slow(item):
+    (PIDS / str(os.getpid())).write_text("")
+    time.sleep(60)
+    return item
+"""
+
+
 @contextlib.contextmanager
 def pool_program(folder: Path, program: str, **popen):
-    """Run *program* (Python source) in a new session with a folder argument, in which each
-    pool worker it starts writes a file named by its pid; yield ``(process, workers)``
-    once two workers have, and kill whatever is left at the end."""
+    """Run *program* (Python source after :data:`POOL_PROGRAM_HEADER`) in a new session;
+    yield ``(process, workers)`` once two pool workers have started ``slow``, and kill
+    whatever is left at the end."""
     pids = folder / "pids"
     pids.mkdir()
-    (folder / "program.py").write_text(program)
+    (folder / "program.py").write_text(POOL_PROGRAM_HEADER + program)
     process = subprocess.Popen([sys.executable, str(folder / "program.py"), str(pids)], start_new_session=True,
                                **popen)
     try:

@@ -45,6 +45,15 @@ def _settings(tree: Any, path: str = "") -> dict[str, Any]:
     return out
 
 
+def setting_changes(recorded: Any, current: dict, here: str) -> str:
+    """The settings in which the schedule record *current* differs from *recorded*, the first
+    three as ``key: <recorded> there, <current> <here>`` and then how many more ("" if none)."""
+    ours, theirs = _settings(current), _settings(recorded)
+    changed = sorted(k for k in ours.keys() | theirs.keys() if ours.get(k) != theirs.get(k))
+    listed = "; ".join(f"{k}: {theirs.get(k)!r} there, {ours.get(k)!r} {here}" for k in changed[:3])
+    return listed + (f"; and {len(changed) - 3} more" if len(changed) > 3 else "")
+
+
 def claim_run(out: Path, schedule: Schedule, seed: int, *, resume: bool) -> None:
     """Record in *out* the schedule and seed run there. A resumed run must match the record:
     checkpoints of another schedule or seed would be continued into a result of neither.
@@ -69,10 +78,7 @@ def claim_run(out: Path, schedule: Schedule, seed: int, *, resume: bool) -> None
                 f"{out}: holds a run of schedule {name!r} seed {held_seed!r}, not {schedule.name!r} seed {seed} "
                 f"({source_of(schedule)}); resume it with the same schedule and seed, or run into another --out"
             )
-        ours, theirs = _settings(content["schedule"]), _settings(held.get("schedule") or {})
-        changed = sorted(k for k in ours.keys() | theirs.keys() if ours.get(k) != theirs.get(k))
-        listed = "; ".join(f"{k}: {theirs.get(k)!r} there, {ours.get(k)!r} in {source_of(schedule)}"
-                           for k in changed[:3]) + (f"; and {len(changed) - 3} more" if len(changed) > 3 else "")
+        listed = setting_changes(held.get("schedule") or {}, content["schedule"], f"in {source_of(schedule)}")
         listed = listed or f"the record's format {held.get('format')!r}"
         raise ControlBasisError(
             f"{out}: holds a run of {name!r} seed {seed} with other settings ({listed}); resume it with the "

@@ -158,7 +158,7 @@ def _finished_summary(schedule: Schedule, seed: int, out: Path) -> dict[str, Any
 def _claim(out: Path, schedule: Schedule) -> None:
     """Record the schedule swept into *out* (once it is known to run); refuse to mix two
     schedules' seeds, naming the settings that differ."""
-    from .runner import _settings
+    from .runner import setting_changes
 
     path = out / MANIFEST
     content = {"format": SWEEP_FORMAT, "schedule": json.loads(schedule.model_dump_json())}
@@ -172,10 +172,7 @@ def _claim(out: Path, schedule: Schedule) -> None:
         elif recorded.get("name") != schedule.name:
             why = f"a sweep of schedule {recorded.get('name')!r}, not {schedule.name!r}"
         else:
-            ours, theirs = _settings(content["schedule"]), _settings(recorded)
-            changed = sorted(k for k in ours.keys() | theirs.keys() if ours.get(k) != theirs.get(k))
-            why = "; ".join(f"{k}: {theirs.get(k)!r} there, {ours.get(k)!r} here" for k in changed[:3])
-            why += f"; and {len(changed) - 3} more" if len(changed) > 3 else ""
+            why = setting_changes(recorded, content["schedule"], "here")
         raise ControlBasisError(
             f"{out}: was swept with a different schedule than {source_of(schedule)} ({why}); "
             "sweep into another --out (or delete it)"

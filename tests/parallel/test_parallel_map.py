@@ -134,17 +134,6 @@ def test_ctrl_c_on_a_pool_ends_the_run_at_once(tmp_path):
 
 
 ORPHAN_PROGRAM = """
-import os, sys, time
-from pathlib import Path
-from controlbasis.parallel import ExecutorConfig, map_tasks
-
-PIDS = Path(sys.argv[1])
-
-def slow(item):
-    (PIDS / str(os.getpid())).write_text("")
-    time.sleep(60)
-    return item
-
 if __name__ == "__main__":
     map_tasks(slow, list(range(4)), ExecutorConfig("local", 2))
 """

@@ -184,17 +184,7 @@ def test_resume_is_accepted_as_run_and_reproduce_take_it(native_schedule, tmp_pa
 
 
 KILL_PROGRAM = """
-import os, sys, time
-from pathlib import Path
 from controlbasis import cli
-from controlbasis.parallel import ExecutorConfig, map_tasks
-
-PIDS = Path(sys.argv[1])
-
-def slow(item):
-    (PIDS / str(os.getpid())).write_text("")
-    time.sleep(60)
-    return item
 
 def command(args):  # a sweep's shape: seeds as the tasks of a pool
     map_tasks(slow, list(range(4)), ExecutorConfig("local", 2))
