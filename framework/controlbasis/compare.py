@@ -14,7 +14,8 @@ and is far less noisy than the difference of the two means. For each figure:
   dropped; ``None`` when no seed differs).
 
 It also lists what differs between the two schedules (``A/sweep_schedule.json`` against
-``B/``'s), so the table says what was compared with what.
+``B/``'s), so the table says what was compared with what, and the matching figures that
+only one sweep's summaries hold (``figures_only_a``, ``figures_only_b``: not compared).
 """
 
 from __future__ import annotations
@@ -51,7 +52,12 @@ def seed_summaries(folder: str | Path) -> dict[int, dict[str, Any]]:
             summary = read_json(path / "summary.json")
             if not isinstance(summary, dict):
                 raise ControlBasisError(f"{path / 'summary.json'}: not a summary (a JSON object)")
-            out[int(match[1])] = summary
+            seed = int(match[1])
+            if summary.get("seed", seed) != seed:
+                raise ControlBasisError(f"{path / 'summary.json'}: is the summary of seed {summary['seed']!r}, "
+                                        f"not of seed {seed} as its folder says; a paired comparison needs each "
+                                        "seed in its own folder")
+            out[seed] = summary
     if not out:
         raise ControlBasisError(f"{folder}: no finished seed (no seed_<n>/summary.json); is it a sweep's --out?")
     return dict(sorted(out.items()))
@@ -136,8 +142,10 @@ def compare_sweeps(a: str | Path, b: str | Path, metrics: Sequence[str] = DEFAUL
             f"{b}: {_seed_ranges(sorted(runs['b']))}); a paired comparison needs the same seeds in both"
         )
     flat = {side: {seed: flatten(runs[side][seed]) for seed in common} for side in runs}
-    keys = dict.fromkeys(key for seed in common for key in flat["a"][seed]
-                         if any(fnmatch.fnmatchcase(key, pattern) for pattern in metrics))
+    matching = {side: dict.fromkeys(key for seed in common for key in flat[side][seed]
+                                    if any(fnmatch.fnmatchcase(key, pattern) for pattern in metrics))
+                for side in flat}
+    keys = [key for key in matching["a"] if key in matching["b"]]
     table = {}
     for key in keys:
         paired = [(flat["a"][s][key], flat["b"][s][key]) for s in common
@@ -145,9 +153,10 @@ def compare_sweeps(a: str | Path, b: str | Path, metrics: Sequence[str] = DEFAUL
         if paired:
             table[key] = paired_stats([x for x, _ in paired], [y for _, y in paired])
     if not table:
+        missing = [str(folder) for folder, side in ((a, "a"), (b, "b")) if not matching[side]]
         raise ControlBasisError(
             f"no figure matching {', '.join(metrics)} is in both {a} and {b}"
-            + ("" if keys else f" (none in {a})")
+            + (f" (none in {' or '.join(missing)})" if missing else "")
         )
     return {
         "format": COMPARE_FORMAT,
@@ -158,6 +167,8 @@ def compare_sweeps(a: str | Path, b: str | Path, metrics: Sequence[str] = DEFAUL
         "only_b": sorted(runs["b"].keys() - runs["a"].keys()) if seeds is None else [],
         "schedule_changes": schedule_changes(a, b),
         "metrics": table,
+        "figures_only_a": [key for key in matching["a"] if key not in matching["b"]],
+        "figures_only_b": [key for key in matching["b"] if key not in matching["a"]],
     }
 
 
@@ -169,6 +180,9 @@ def format_table(result: Mapping[str, Any]) -> str:
     for side in ("only_a", "only_b"):
         if result[side]:
             lines.append(f"only in {side[-1].upper()} (left out): {_seed_ranges(result[side])}")
+    for side in ("a", "b"):
+        if result[f"figures_only_{side}"]:
+            lines.append(f"figures only in {side.upper()} (not compared): {', '.join(result[f'figures_only_{side}'])}")
     changes = result["schedule_changes"]
     if changes is None:
         lines.append("schedules: not recorded in both folders")
@@ -230,13 +244,18 @@ def plot_comparison(path: str | Path, result: Mapping[str, Any]) -> Path:
     ax.set_yticks(range(len(rows)), [key if s["n"] == n else f"{key} (n={s['n']})" for key, s in rows], fontsize=7)
     ax.invert_yaxis()
     ax.set_xlabel(f"A - B, paired over {n} seed{'s' * (n != 1)} (mean, 95% interval)")
-    ax.set_title(f"A = {Path(result['a']).name}, B = {Path(result['b']).name}", fontsize=9)
+    ax.set_title(f"A = {_folder_name(result['a'])}, B = {_folder_name(result['b'])}", fontsize=9)
     figure.tight_layout()
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png")
     path = Path(path)
     write_bytes(path, buffer.getvalue())
     return path
+
+
+def _folder_name(folder: str) -> str:
+    """A sweep folder's own name, also for ``.`` or ``..`` (which have none as written)."""
+    return Path(folder).resolve().name or str(folder)
 
 
 def cmd_compare(args: argparse.Namespace) -> int:

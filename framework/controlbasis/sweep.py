@@ -155,9 +155,10 @@ def _finished_summary(schedule: Schedule, seed: int, out: Path) -> dict[str, Any
     return summary
 
 
-def _claim(out: Path, schedule: Schedule) -> None:
-    """Record the schedule swept into *out* (once it is known to run); refuse to mix two
-    schedules' seeds, naming the settings that differ."""
+def _claim(out: Path, schedule: Schedule) -> Path:
+    """Record the schedule swept into *out* (once it is known to run; the folder is created
+    only then) and return *out*; refuse to mix two schedules' seeds, naming the settings
+    that differ."""
     from .runner import setting_changes
 
     path = out / MANIFEST
@@ -165,7 +166,7 @@ def _claim(out: Path, schedule: Schedule) -> None:
     if path.exists():
         held = read_json(path)
         if held == content:
-            return
+            return out
         recorded = held.get("schedule") if isinstance(held, dict) else None
         if not isinstance(recorded, dict) or held.get("format") != SWEEP_FORMAT:
             why = f"{path.name} is not a record of a sweep of format {SWEEP_FORMAT!r}"
@@ -181,7 +182,8 @@ def _claim(out: Path, schedule: Schedule) -> None:
     from .runner import check_runnable
 
     check_runnable(Kernel.for_schedule(schedule), schedule)  # a schedule that cannot run claims nothing
-    write_json(path, content)
+    write_json(output_dir(out) / MANIFEST, content)
+    return out
 
 
 def run_sweep(
@@ -202,8 +204,7 @@ def run_sweep(
     if not seeds or len(set(seeds)) != len(seeds) or seeds[0] < 0:
         raise ControlBasisError(f"a sweep needs distinct non-negative seeds, got {seeds}")
     executor = executor or ExecutorConfig("serial")
-    out = output_dir(out)
-    _claim(out, schedule)
+    out = _claim(Path(out), schedule)
     started = time.perf_counter()
     summaries = {seed: _finished_summary(schedule, seed, out) for seed in seeds}
     pending = [seed for seed, summary in summaries.items() if summary is None]

@@ -195,3 +195,38 @@ def test_a_change_inside_a_stage_is_named_by_its_key_path(tmp_path):
         {"key": "objects", "a": ["cylinder"], "b": ["cylinder", "triangular_prism"]},
         {"key": "stages[1].until.trials", "a": 800, "b": 400},
     ]
+
+
+def test_figures_of_one_sweep_only_are_named_not_dropped(tmp_path):
+    """A figure matching the pattern that only one sweep holds (a baseline added since, say)
+    cannot be paired: the result and the table name it, on whichever side it is."""
+    extra = {s: {"evaluation": {"learned": {"frac_above_0_7": A[s]}, "double": {"frac_above_0_7": 0.9}}} for s in A}
+    a, b = _sweep_folder(tmp_path, "a", A, extra=extra), _sweep_folder(tmp_path, "b", B)
+    result = compare.compare_sweeps(a, b)
+    assert list(result["metrics"]) == ["evaluation.learned.frac_above_0_7"]
+    only = (["evaluation.double.frac_above_0_7"], ["evaluation.native.frac_above_0_7"])
+    assert (result["figures_only_a"], result["figures_only_b"]) == only
+    table = compare.format_table(result)
+    assert "figures only in A (not compared): evaluation.double.frac_above_0_7" in table
+    assert "figures only in B (not compared): evaluation.native.frac_above_0_7" in table
+    swapped = compare.compare_sweeps(b, a)
+    assert (swapped["figures_only_b"], swapped["figures_only_a"]) == only
+
+
+def test_a_summary_in_another_seeds_folder_is_refused(tmp_path):
+    a, b = _sweep_folder(tmp_path, "a", A, extra={3: {"seed": 4}}), _sweep_folder(tmp_path, "b", B)
+    with pytest.raises(ControlBasisError, match=r"seed_3.summary\.json: is the summary of seed 4, not of seed 3"):
+        compare.compare_sweeps(a, b)
+
+
+def test_the_figure_title_names_a_folder_given_as_dot(tmp_path, monkeypatch):
+    from matplotlib.axes import Axes
+
+    a, b = _sweep_folder(tmp_path, "mine", A), _sweep_folder(tmp_path, "theirs", B)
+    monkeypatch.chdir(a)
+    titles = []
+    original = Axes.set_title
+    monkeypatch.setattr(Axes, "set_title", lambda ax, text, *args, **kw: (titles.append(text),
+                                                                           original(ax, text, *args, **kw))[1])
+    compare.plot_comparison(tmp_path / "c.png", compare.compare_sweeps(".", "../theirs"))
+    assert titles == ["A = mine, B = theirs"]

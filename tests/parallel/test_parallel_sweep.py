@@ -222,7 +222,8 @@ def test_a_finished_seed_of_other_settings_is_not_reused(reduced_native, tmp_pat
 
 
 def test_a_schedule_that_cannot_run_claims_no_folder(reduced_native, tmp_path):
-    """A typo in the schedule fails the sweep; once it is fixed, the same --out takes it."""
+    """A typo in the schedule fails the sweep before --out is made; once it is fixed, the
+    same --out takes it."""
     from controlbasis.errors import ScheduleError
 
     good = reduced_native(2)
@@ -231,7 +232,7 @@ def test_a_schedule_that_cannot_run_claims_no_folder(reduced_native, tmp_path):
     out = tmp_path / "sweep"
     with pytest.raises(ScheduleError, match="unknown experiment 'nativ'"):
         sweep.run_sweep(load_schedule(bad), [0], out, progress=False)
-    assert not (out / sweep.MANIFEST).exists()
+    assert not out.exists()
     assert json.loads(sweep.run_sweep(load_schedule(good), [0], out, progress=False).read_text())["seeds"] == [0]
 
 
