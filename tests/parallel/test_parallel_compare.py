@@ -222,8 +222,8 @@ def test_a_summary_in_another_seeds_folder_is_refused(tmp_path):
 def test_the_figure_title_names_a_folder_given_as_dot(tmp_path, monkeypatch):
     from matplotlib.axes import Axes
 
-    a, b = _sweep_folder(tmp_path, "mine", A), _sweep_folder(tmp_path, "theirs", B)
-    monkeypatch.chdir(a)
+    _sweep_folder(tmp_path, "theirs", B)
+    monkeypatch.chdir(_sweep_folder(tmp_path, "mine", A))
     titles = []
     original = Axes.set_title
     monkeypatch.setattr(Axes, "set_title", lambda ax, text, *args, **kw: (titles.append(text),
