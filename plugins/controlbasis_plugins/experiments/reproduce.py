@@ -188,12 +188,19 @@ def _get(data, *keys):
 
 
 def results_table(results: dict[str, dict]) -> list[str]:
-    """Markdown rows: a result of the paper, the paper's figure, ours."""
-    rows = ["| result | paper | ours |", "| --- | --- | --- |"]
-    native = _get(results, "native", "summary")
+    """Markdown rows: a result of the paper, the paper's figure, ours (the parts that ran)."""
     haptic = _get(results, "haptic", "summary")
-    visual = _get(results, "visual", "summary")
-    trajectory = _get(results, "trajectory", "summary")
+    rows = ["| result | paper | ours |", "| --- | --- | --- |"]
+    rows += _haptic_rows(haptic, _get(results, "haptic_long", "summary"))
+    rows += _native_rows(_get(results, "native", "summary"))
+    rows += _visual_rows(_get(results, "visual", "summary"))
+    rows += _robot_rows(_get(results, "barrett", "summary"), _get(results, "magilla", "summary"), haptic)
+    rows += _trajectory_rows(_get(results, "trajectory", "summary"))
+    return rows
+
+
+def _haptic_rows(haptic: dict | None, long: dict | None) -> list[str]:
+    rows = []
     if haptic:
         models = haptic["models"]
         rows.append(f"| dynamic models retained / data sets | 61 / 420 | {models['retained']} / {models['datasets']} |")
@@ -212,55 +219,65 @@ def results_table(results: dict[str, dict]) -> list[str]:
         if "fixed_order_haptic" in ev:
             rows.append("| fixed-order policy told only the haptic state: above 0.7 | — | "
                         f"{_pct(ev['fixed_order_haptic']['frac_above_0_7'])} |")
-    long = _get(results, "haptic_long", "summary")
     if long:
         ev = long["evaluation"]
         rows.append(f"| learned policy with {long['training']['trials']} training trials: "
                     f"above 0.7 (native, best single) | 93% with 1600 | {_pct(ev['learned']['frac_above_0_7'])} "
                     f"({_pct(ev['native']['frac_above_0_7'])}, {_pct(ev['best_single']['frac_above_0_7'])}) |")
-    if native:
-        pc = native["per_controller"]
-        two, three = pc.get("grasp(T,1)", {}), pc.get("grasp(T,1,2)", {})
-        rows.append(
-            "| two-fingered native: rectangles vs triangles (above 0.7) | works well vs poorly | "
-            f"{_pct(_get(two, 'rectangular_prism', 'frac_above_0_7'))} vs "
-            f"{_pct(_get(two, 'triangular_prism', 'frac_above_0_7'))} |"
-        )
-        rows.append(
-            "| three-fingered native: rectangles vs triangles (above 0.7) | poorly vs well | "
-            f"{_pct(_get(three, 'rectangular_prism', 'frac_above_0_7'))} vs "
-            f"{_pct(_get(three, 'triangular_prism', 'frac_above_0_7'))} |"
-        )
-        rows.append(f"| native controllers in the native experiment (its own setups), beta = {native['beta']} | 56% | "
-                    f"{_of(native['evaluation']['native'])} |")
-    if visual:
-        op = visual["orientation_prediction"]
-        rows.append(f"| orientation prediction, 2-fold CV: median error | \"on the order of the training noise\" | "
-                    f"{_num(op['median_abs_error_deg'], 1)} deg ({_pct(op['frac_within_15deg'])} within 15 deg) |")
-        for family, block in sorted((op.get("per_family") or {}).items()):
-            rows.append(f"| orientation prediction, {family.replace('_', ' ')}s: median error | — | "
-                        f"{_num(block['median_abs_error_deg'], 1)} deg "
-                        f"({_pct(block['frac_within_15deg'])} within 15 deg) |")
-        g = visual["grasping"]
-        for family in visual.get("targets", {}) or [None]:
-            where = "" if family is None else f", {family.replace('_', ' ')}s"
-            for key, label in (("native_two", "two-fingered native"), ("native_three", "three-fingered native"),
-                               ("visual", "vision-recommended"), ("oracle", "each object's own best labelled grasp")):
-                if key not in g:
-                    continue
-                block = _get(g, key) if family is None else _get(g, key, "per_family", family)
-                rows.append(f"| {label}{where}: above 0.7, median probes, over 20 probes | Fig. 16 | "
-                            f"{_pct(_get(block, 'frac_above_0_7'))}, {_num(_get(block, 'median_probes'), 1)}, "
-                            f"{_pct(_get(block, 'frac_over_20_probes'))} |")
-            if family is not None:
-                met = [name.replace("_", " ") for name, ok in visual["targets"][family].items() if ok]
-                rows.append(f"| Fig. 16 findings met{where} | all three | {', '.join(met) or 'none'} |")
-                if family in (visual.get("oracle_targets") or {}):
-                    reach = [name.replace("_", " ") for name, ok in visual["oracle_targets"][family].items() if ok]
-                    rows.append(f"| Fig. 16 findings a perfect recommendation meets{where} | — | "
-                                f"{', '.join(reach) or 'none'} |")
-    barrett = _get(results, "barrett", "summary")
-    magilla = _get(results, "magilla", "summary")
+    return rows
+
+
+def _native_rows(native: dict | None) -> list[str]:
+    if not native:
+        return []
+    pc = native["per_controller"]
+    two, three = pc.get("grasp(T,1)", {}), pc.get("grasp(T,1,2)", {})
+    return [
+        "| two-fingered native: rectangles vs triangles (above 0.7) | works well vs poorly | "
+        f"{_pct(_get(two, 'rectangular_prism', 'frac_above_0_7'))} vs "
+        f"{_pct(_get(two, 'triangular_prism', 'frac_above_0_7'))} |",
+        "| three-fingered native: rectangles vs triangles (above 0.7) | poorly vs well | "
+        f"{_pct(_get(three, 'rectangular_prism', 'frac_above_0_7'))} vs "
+        f"{_pct(_get(three, 'triangular_prism', 'frac_above_0_7'))} |",
+        f"| native controllers in the native experiment (its own setups), beta = {native['beta']} | 56% | "
+        f"{_of(native['evaluation']['native'])} |",
+    ]
+
+
+def _visual_rows(visual: dict | None) -> list[str]:
+    if not visual:
+        return []
+    op = visual["orientation_prediction"]
+    rows = [f"| orientation prediction, 2-fold CV: median error | \"on the order of the training noise\" | "
+            f"{_num(op['median_abs_error_deg'], 1)} deg ({_pct(op['frac_within_15deg'])} within 15 deg) |"]
+    for family, block in sorted((op.get("per_family") or {}).items()):
+        rows.append(f"| orientation prediction, {family.replace('_', ' ')}s: median error | — | "
+                    f"{_num(block['median_abs_error_deg'], 1)} deg "
+                    f"({_pct(block['frac_within_15deg'])} within 15 deg) |")
+    g = visual["grasping"]
+    for family in visual.get("targets", {}) or [None]:
+        where = "" if family is None else f", {family.replace('_', ' ')}s"
+        for key, label in (("native_two", "two-fingered native"), ("native_three", "three-fingered native"),
+                           ("visual", "vision-recommended"), ("oracle", "each object's own best labelled grasp")):
+            if key not in g:
+                continue
+            block = _get(g, key) if family is None else _get(g, key, "per_family", family)
+            rows.append(f"| {label}{where}: above 0.7, median probes, over 20 probes | Fig. 16 | "
+                        f"{_pct(_get(block, 'frac_above_0_7'))}, {_num(_get(block, 'median_probes'), 1)}, "
+                        f"{_pct(_get(block, 'frac_over_20_probes'))} |")
+        if family is not None:
+            met = [name.replace("_", " ") for name, ok in visual["targets"][family].items() if ok]
+            rows.append(f"| Fig. 16 findings met{where} | all three | {', '.join(met) or 'none'} |")
+            if family in (visual.get("oracle_targets") or {}):
+                reach = [name.replace("_", " ") for name, ok in visual["oracle_targets"][family].items() if ok]
+                rows.append(f"| Fig. 16 findings a perfect recommendation meets{where} | — | "
+                            f"{', '.join(reach) or 'none'} |")
+    return rows
+
+
+def _robot_rows(barrett: dict | None, magilla: dict | None, haptic: dict | None) -> list[str]:
+    """The other robots' rows; the Barrett row quotes the Salisbury hand's (*haptic*) beside it."""
+    rows = []
     if barrett:
         ev = barrett["evaluation"]
         salisbury = _get(haptic, "evaluation") or {}
@@ -274,12 +291,15 @@ def results_table(results: dict[str, dict]) -> list[str]:
                     f"{_num(1000 * (_get(magilla, 'reach', 'mean_error_m') or float('nan')), 1)} mm |")
         rows.append("| Magilla reach and grasp: grasps above 0.7 | — | "
                     f"{_of(_get(magilla, 'grasp'))} |")
-    if trajectory:
-        compound = _get(trajectory, "evaluation", "compound")
-        if compound:
-            rows.append(f"| compound stage (vision-primed learned policy): above 0.7, median probes | not evaluated | "
-                        f"{_pct(compound['frac_above_0_7'])}, {_num(compound['median_probes'], 1)} |")
     return rows
+
+
+def _trajectory_rows(trajectory: dict | None) -> list[str]:
+    compound = _get(trajectory, "evaluation", "compound")
+    if not compound:
+        return []
+    return [f"| compound stage (vision-primed learned policy): above 0.7, median probes | not evaluated | "
+            f"{_pct(compound['frac_above_0_7'])}, {_num(compound['median_probes'], 1)} |"]
 
 
 def write_report(out: Path, results: dict[str, dict], *, seed: int, quick: bool) -> Path:
