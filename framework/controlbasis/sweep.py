@@ -155,10 +155,9 @@ def _finished_summary(schedule: Schedule, seed: int, out: Path) -> dict[str, Any
     return summary
 
 
-def _claim(out: Path, schedule: Schedule) -> Path:
+def _claim(out: Path, schedule: Schedule) -> None:
     """Record the schedule swept into *out* (once it is known to run; the folder is created
-    only then) and return *out*; refuse to mix two schedules' seeds, naming the settings
-    that differ."""
+    only then); refuse to mix two schedules' seeds, naming the settings that differ."""
     from .runner import setting_changes
 
     path = out / MANIFEST
@@ -166,7 +165,7 @@ def _claim(out: Path, schedule: Schedule) -> Path:
     if path.exists():
         held = read_json(path)
         if held == content:
-            return out
+            return
         recorded = held.get("schedule") if isinstance(held, dict) else None
         if not isinstance(recorded, dict) or held.get("format") != SWEEP_FORMAT:
             why = f"{path.name} is not a record of a sweep of format {SWEEP_FORMAT!r}"
@@ -183,7 +182,6 @@ def _claim(out: Path, schedule: Schedule) -> Path:
 
     check_runnable(Kernel.for_schedule(schedule), schedule)  # a schedule that cannot run claims nothing
     write_json(output_dir(out) / MANIFEST, content)
-    return out
 
 
 def run_sweep(
@@ -204,7 +202,8 @@ def run_sweep(
     if not seeds or len(set(seeds)) != len(seeds) or seeds[0] < 0:
         raise ControlBasisError(f"a sweep needs distinct non-negative seeds, got {seeds}")
     executor = executor or ExecutorConfig("serial")
-    out = _claim(Path(out), schedule)
+    out = Path(out)
+    _claim(out, schedule)
     started = time.perf_counter()
     summaries = {seed: _finished_summary(schedule, seed, out) for seed in seeds}
     pending = [seed for seed, summary in summaries.items() if summary is None]
