@@ -298,12 +298,31 @@ def plot_sweep(path: Path, metrics: Mapping[str, Mapping[str, Any]], title: str 
 # --- the command line --------------------------------------------------------------------------
 
 
+def headline(result: Mapping[str, Any]) -> list[str]:
+    """The sweep's main figures as text: each ``<block>.<policy>.frac_above_0_7`` (a policy's
+    overall fraction, not a family's or a controller's) with mean +- std and range."""
+    rows = {key.rsplit(".", 1)[0]: stats for key, stats in result["metrics"].items()
+            if key.count(".") == 2 and key.endswith(f".{MAIN_FIGURES[0]}")}
+    if not rows:
+        return []
+    seeds = len(result["seeds"])
+    width = max(len(key) for key in rows)
+    lines = [f"{MAIN_FIGURES[0]} over {seeds} seed{'s' * (seeds != 1)} (mean +- std, min-max):"]
+    for key, stats in rows.items():
+        spread = "" if stats["std"] is None else f" +- {stats['std']:.3f}"
+        fewer = "" if stats["n"] == seeds else f", n={stats['n']}"
+        lines.append(f"  {key:<{width}}  {stats['mean']:.3f}{spread:<9}  ({stats['min']:.2f}-{stats['max']:.2f}{fewer})")
+    return lines
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     from .schedule import load_schedule
 
     seeds = parse_seeds(args.seeds)
     schedule = load_schedule(args.schedule)
     path = run_sweep(schedule, seeds, Path(args.out), executor_from_args(args), progress=not args.quiet)
+    for line in headline(read_json(path)):
+        print(line)
     print(f"wrote {path}")
     return 0
 

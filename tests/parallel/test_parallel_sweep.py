@@ -111,8 +111,14 @@ def test_sweep_command(reduced_native, tmp_path, capsys):
     args = parser.parse_args(["sweep", schedule, "--seeds", "0-1", "--out", str(tmp_path / "s"), "--workers", "2",
                               "--quiet"])
     assert args.func(args) == 0
-    assert capsys.readouterr().out.strip() == f"wrote {tmp_path / 's' / 'sweep.json'}"
-    assert json.loads((tmp_path / "s" / "sweep.json").read_text())["sweep"]["executor"]["workers"] == 2
+    lines = capsys.readouterr().out.strip().splitlines()
+    result = json.loads((tmp_path / "s" / "sweep.json").read_text())
+    native = result["metrics"]["evaluation.native.frac_above_0_7"]
+    assert lines[0] == "frac_above_0_7 over 2 seeds (mean +- std, min-max):"
+    assert lines[1].split() == ["evaluation.native", f"{native['mean']:.3f}", "+-", f"{native['std']:.3f}",
+                                f"({native['min']:.2f}-{native['max']:.2f})"]
+    assert lines[-1] == f"wrote {tmp_path / 's' / 'sweep.json'}" and len(lines) == 3
+    assert result["sweep"]["executor"]["workers"] == 2
     bad = parser.parse_args(["sweep", schedule, "--seeds", "0..9", "--out", str(tmp_path / "t")])
     with pytest.raises(ControlBasisError, match="'0..9' is not a seed or a range"):
         bad.func(bad)
@@ -239,3 +245,19 @@ def test_a_schedule_that_cannot_run_claims_no_folder(reduced_native, tmp_path):
 def test_the_figure_title_tells_a_modified_copy_from_the_schedule(reduced_native):
     assert sweep._figure_title(load_schedule("native"), 10) == "native: 10 seeds"
     assert sweep._figure_title(load_schedule(reduced_native(2)), 1) == "native (native_2.toml): 1 seed"
+
+
+def test_the_headline_lists_each_policys_fraction_and_says_where_seeds_are_fewer():
+    stats = lambda mean, std, n: {"mean": mean, "std": std, "min": mean - 0.1, "max": mean + 0.1, "n": n}
+    result = {"seeds": [0, 1, 2], "metrics": {
+        "evaluation.native.frac_above_0_7": stats(0.85, 0.03, 3),
+        "evaluation.native.mean_score": stats(0.8, 0.02, 3),
+        "per_object.cylinder.learned.frac_above_0_7": stats(1.0, 0.0, 3),
+        "evaluation.learned.frac_above_0_7": stats(0.93, None, 1),
+    }}
+    assert sweep.headline(result) == [
+        "frac_above_0_7 over 3 seeds (mean +- std, min-max):",
+        "  evaluation.native   0.850 +- 0.030  (0.75-0.95)",
+        "  evaluation.learned  0.930           (0.83-1.03, n=1)",
+    ]
+    assert sweep.headline({"seeds": [0], "metrics": {"timing.wall_s": stats(3.0, None, 1)}}) == []
