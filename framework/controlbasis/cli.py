@@ -126,13 +126,16 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from .parallel import executor_from_args
-    from .runner import run_schedule
+    from .artifacts import read_json
+    from .runner import headline, run_schedule
 
     kernel, schedule = _load(args.schedule)
     summary_path = run_schedule(
         kernel, schedule, Path(args.out), seed=args.seed, resume=args.resume, executor=executor_from_args(args),
         progress=not args.quiet,
     )
+    for line in headline(read_json(summary_path)):
+        print(line)
     print(f"wrote {summary_path}")
     return 0
 

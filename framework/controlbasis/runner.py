@@ -165,3 +165,28 @@ def run_schedule(
     write_json(path, summary)
     shutil.rmtree(out / CHECKPOINTS, ignore_errors=True)  # the finished tasks of an unfinished run
     return path
+
+
+def headline(summary: dict[str, Any]) -> list[str]:
+    """A summary's main figures as text: each stats block (a mapping with
+    ``frac_above_0_7``) at the top level (``grasp``) or one level under it
+    (``evaluation.learned``), the per-family blocks of ``per_object`` left out."""
+    def is_stats(block: Any) -> bool:
+        return isinstance(block, dict) and "frac_above_0_7" in block
+
+    rows: dict[str, dict] = {}
+    for name, block in summary.items():
+        if is_stats(block):
+            rows[name] = block
+        elif isinstance(block, dict) and name != "per_object":
+            rows.update((f"{name}.{policy}", stats) for policy, stats in block.items() if is_stats(stats))
+    width = max((len(key) for key in rows), default=0)
+    lines = []
+    for key, stats in rows.items():
+        frac, mean, probes = (stats.get(k) for k in ("frac_above_0_7", "mean_score", "median_probes"))
+        parts = [f"{frac:.2f} above 0.7" if isinstance(frac, numbers.Real) else "no trials"]
+        parts += [f"mean score {mean:.3f}"] if isinstance(mean, numbers.Real) else []
+        parts += [f"median {probes:g} probes"] if isinstance(probes, numbers.Real) else []
+        lines.append(f"  {key:<{width}}  {', '.join(parts)}" + (f" (n={stats['n']})" if "n" in stats else ""))
+    return lines
+

@@ -24,6 +24,9 @@ def test_quick_reproduce_writes_the_report_with_its_figures(tmp_path):
                 "compound stage", "Barrett hand: native vs learned", "Magilla reach and grasp"):
         assert row in report, row
     assert "Seed: 0" in report
+    table = [line for line in report.split("## Results", 1)[1].split("## Parts", 1)[0].splitlines() if line.startswith("| ")]
+    printed = result.stdout.splitlines()
+    assert printed[:-1] == table and printed[-1] == f"wrote {out / 'report.md'}"  # the table, on the terminal too
     figures = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
     assert len(figures) >= 8
     for figure in figures:

@@ -177,3 +177,18 @@ def test_resumable_accepts_only_what_this_run_wrote(tmp_path):
         else:
             run_schedule(kernel, schedule, out, seed=seed, resume=resume, progress=False)
     assert seen == [(1, False), (1, True), (2, False), (2, False)]  # seed 1's state is not seed 2's
+
+
+def test_the_headline_lists_every_policys_stats_block_but_not_the_families():
+    from controlbasis.runner import headline
+
+    block = {"n": 40, "frac_above_0_7": 0.925, "mean_score": 0.9, "std_score": 0.2, "median_probes": 8.5}
+    summary = {"seed": 3, "grasp": block, "evaluation": {"native": block, "learned": {**block, "frac_above_0_7": None},
+                                                        "fixed_order": {"order": ["a"]}},
+               "per_object": {"cylinder": block, "prism": {"learned": block}}, "timing": {"wall_s": 1.0}}
+    assert headline(summary) == [
+        "  grasp               0.93 above 0.7, mean score 0.900, median 8.5 probes (n=40)",
+        "  evaluation.native   0.93 above 0.7, mean score 0.900, median 8.5 probes (n=40)",
+        "  evaluation.learned  no trials, mean score 0.900, median 8.5 probes (n=40)",
+    ]
+    assert headline({"steps": 2}) == []

@@ -261,3 +261,13 @@ def test_the_headline_lists_each_policys_fraction_and_says_where_seeds_are_fewer
         "  evaluation.learned  0.930           (0.83-1.03, n=1)",
     ]
     assert sweep.headline({"seeds": [0], "metrics": {"timing.wall_s": stats(3.0, None, 1)}}) == []
+
+
+def test_the_run_command_prints_each_policys_figures(reduced_native, tmp_path, capsys):
+    from controlbasis.cli import main
+
+    assert main(["run", str(reduced_native(2)), "--out", str(tmp_path / "r"), "--quiet"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    native = json.loads((tmp_path / "r" / "summary.json").read_text())["evaluation"]["native"]
+    assert lines[0].split()[:2] == ["evaluation.native", f"{native['frac_above_0_7']:.2f}"]
+    assert lines[0].endswith("(n=2)") and lines[1] == f"wrote {tmp_path / 'r' / 'summary.json'}"

@@ -346,8 +346,12 @@ def write_report(out: Path, results: dict[str, dict], *, seed: int, quick: bool)
 
 
 def reproduce(out: Path, *, quick: bool = False, seed: int = 0, executor=None, progress: bool = True,
-              resume: bool = False) -> Path:
+              resume: bool = False, echo: bool = False) -> Path:
+    """Run every part into *out* and write ``out/report.md``; with *echo*, also print the
+    report's results table (the paper's figures beside ours)."""
     results = run_parts(out, quick=quick, seed=seed, executor=executor, progress=progress, resume=resume)
+    if echo:
+        print("\n".join(results_table(results)))
     return write_report(out, results, seed=seed, quick=quick)
 
 
@@ -355,7 +359,7 @@ def command(args) -> int:
     from controlbasis.parallel import executor_from_args
 
     report = reproduce(Path(args.out), quick=args.quick, seed=args.seed, executor=executor_from_args(args),
-                       progress=not args.quiet, resume=args.resume)
+                       progress=not args.quiet, resume=args.resume, echo=True)
     print(f"wrote {report}")
     return 0
 
