@@ -311,7 +311,8 @@ def headline(result: Mapping[str, Any]) -> list[str]:
     for key, stats in rows.items():
         spread = "" if stats["std"] is None else f" +- {stats['std']:.3f}"
         fewer = "" if stats["n"] == seeds else f", n={stats['n']}"
-        lines.append(f"  {key:<{width}}  {stats['mean']:.3f}{spread:<9}  ({stats['min']:.2f}-{stats['max']:.2f}{fewer})")
+        span = f"({stats['min']:.2f}-{stats['max']:.2f}{fewer})"
+        lines.append(f"  {key:<{width}}  {stats['mean']:.3f}{spread:<9}  {span}")
     return lines
 
 

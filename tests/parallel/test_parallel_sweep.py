@@ -248,7 +248,9 @@ def test_the_figure_title_tells_a_modified_copy_from_the_schedule(reduced_native
 
 
 def test_the_headline_lists_each_policys_fraction_and_says_where_seeds_are_fewer():
-    stats = lambda mean, std, n: {"mean": mean, "std": std, "min": mean - 0.1, "max": mean + 0.1, "n": n}
+    def stats(mean, std, n):
+        return {"mean": mean, "std": std, "min": mean - 0.1, "max": mean + 0.1, "n": n}
+
     result = {"seeds": [0, 1, 2], "metrics": {
         "evaluation.native.frac_above_0_7": stats(0.85, 0.03, 3),
         "evaluation.native.mean_score": stats(0.8, 0.02, 3),
