@@ -184,7 +184,14 @@ def test_resume_is_accepted_as_run_and_reproduce_take_it(native_schedule, tmp_pa
     from controlbasis.cli import main
 
     ran = []
-    monkeypatch.setattr(sweep, "run_sweep", lambda schedule, seeds, out, executor, progress: ran.append(seeds) or out)
+
+    def run_sweep(schedule, seeds, out, executor, progress):
+        ran.append(seeds)
+        out.mkdir()
+        (out / "sweep.json").write_text(json.dumps({"seeds": seeds, "metrics": {}}))
+        return out / "sweep.json"
+
+    monkeypatch.setattr(sweep, "run_sweep", run_sweep)
     assert main(["sweep", str(native_schedule), "--seeds", "0-1", "--out", str(tmp_path / "s"), "--resume"]) == 0
     assert ran == [[0, 1]]
 
