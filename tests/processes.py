@@ -11,6 +11,13 @@ import time
 from pathlib import Path
 
 
+def interruptible() -> None:
+    """``preexec_fn`` for a child that a test sends SIGINT: restore its default action. A
+    shell's background job (``.ci/run &``) starts with SIGINT ignored, its children too,
+    and Python then installs no KeyboardInterrupt handler."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def alive(pid: int) -> bool:
     """Whether process *pid* runs: it exists and is not a zombie (a zombie has ended)."""
     try:

@@ -5,6 +5,7 @@ import json
 import pydantic
 import pytest
 from experiment_runs import kill_when_then_resume, run, without_timing
+from processes import interruptible
 
 from controlbasis_plugins.experiments.common import ControlModel
 from controlbasis_plugins.grasp.controller import ControllerParams
@@ -66,7 +67,8 @@ def test_ctrl_c_ends_a_run_with_how_to_continue_it(reduce, tmp_path):
     out = tmp_path / "run"
     code = "import sys; from controlbasis.cli import main; sys.exit(main(sys.argv[1:]))"
     process = subprocess.Popen([sys.executable, "-c", code, "run", str(reduce("native", evaluation=200)),
-                                "--out", str(out), "--quiet"], stderr=subprocess.PIPE, text=True)
+                                "--out", str(out), "--quiet"], stderr=subprocess.PIPE, text=True,
+                               preexec_fn=interruptible)
     saved = out / "checkpoints" / "native_trials"
     deadline = time.time() + 60
     while time.time() < deadline and not (saved.is_dir() and len(list(saved.glob("*.json"))) > 3):

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from processes import all_gone, pool_program
+from processes import all_gone, interruptible, pool_program
 
 from controlbasis.errors import ControlBasisError
 from controlbasis.parallel import ExecutorConfig, add_executor_arguments, executor_from_args, in_worker, map_tasks
@@ -119,7 +119,7 @@ def test_ctrl_c_on_a_pool_ends_the_run_at_once(tmp_path):
 
     (tmp_path / "ctrl_c.py").write_text(CTRL_C_PROGRAM)
     process = subprocess.Popen([sys.executable, str(tmp_path / "ctrl_c.py")], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True, start_new_session=True)
+                               stderr=subprocess.PIPE, text=True, start_new_session=True, preexec_fn=interruptible)
     assert process.stdout.readline().strip() == "started"
     time.sleep(1.5)  # the workers are sleeping in their first tasks
     started = time.perf_counter()
