@@ -125,8 +125,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .parallel import executor_from_args
     from .artifacts import read_json
+    from .parallel import executor_from_args
     from .runner import headline, run_schedule
 
     kernel, schedule = _load(args.schedule)

@@ -189,4 +189,3 @@ def headline(summary: dict[str, Any]) -> list[str]:
         parts += [f"median {probes:g} probes"] if isinstance(probes, numbers.Real) else []
         lines.append(f"  {key:<{width}}  {', '.join(parts)}" + (f" (n={stats['n']})" if "n" in stats else ""))
     return lines
-
