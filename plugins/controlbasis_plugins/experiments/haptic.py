@@ -357,41 +357,20 @@ def summarise(context, basis, families, models: ModelSet, training: dict, result
         picked = [row for row, r in zip(rows, results) if family in (None, r["family"])]
         return stats([x["score"] for x in picked], [x["probes"] for x in picked])
 
-    alone = {n: [r["alone"][n] for r in results] for n in names}
-
-    def best_of(mean_score) -> str:  # the highest mean score; ties go to the earlier controller
-        return max(names, key=lambda n: (mean_score(n), -names.index(n)))
-
-    # The best single controller is chosen on the model-building epochs, the robot's experience
-    # of each controller before learning, and evaluated on the fresh setups; choosing it on the
-    # evaluation setups themselves (the hindsight rows) picks the luckiest of close controllers.
     models_run = read_json(context.out / "models_run.json")
-    epochs = models_run["scores"]
-    best = best_of(lambda n: float(np.mean([s for f in families for s in epochs[n][f]])))
-    per_family_best = {f: best_of(lambda n: float(np.mean(epochs[n][f]))) for f in families}
-    hindsight = best_of(lambda n: table(alone[n])["mean_score"] or 0.0)
-    per_family_hindsight = {f: best_of(lambda n: table(alone[n], f)["mean_score"] or 0.0) for f in families}
-
-    def per_family_rows(chosen):
-        return [r["alone"][chosen[r["family"]]] for r in results]
-
     learned = [r["learned"] for r in results]
     fixed = [r["fixed_order"] for r in results]
     evaluation = {
         "native": table(native),
         "learned": table(learned),
-        "best_single": {"controller": best, "chosen_on": "model epochs", **table(alone[best])},
-        "best_single_per_family": {"controllers": per_family_best, "chosen_on": "model epochs",
-                                   **table(per_family_rows(per_family_best))},
-        "best_single_hindsight": {"controller": hindsight, "chosen_on": "evaluation", **table(alone[hindsight])},
-        "best_single_per_family_hindsight": {"controllers": per_family_hindsight, "chosen_on": "evaluation",
-                                             **table(per_family_rows(per_family_hindsight))},
+        **_best_singles(names, families, models_run["scores"], results, table),
         "fixed_order": {"order": list(params.fixed_order), **table(fixed)},
-        "per_controller": {n: table(alone[n]) for n in names},
+        "per_controller": {n: table([r["alone"][n] for r in results]) for n in names},
     }
+    best = evaluation["best_single"]["controller"]
     per_object = {
         f: {"native": table(native, f), "learned": table(learned, f), "fixed_order": table(fixed, f),
-            "best_single": table(alone[best], f)}
+            "best_single": table([r["alone"][best] for r in results], f)}
         for f in families
     }
     haptic = [r["fixed_order_haptic"] for r in results if "fixed_order_haptic" in r]
@@ -423,6 +402,34 @@ def summarise(context, basis, families, models: ModelSet, training: dict, result
         "per_object": per_object,
         "timing": {**{k: round(v, 3) for k, v in timing.items()}, "probes": int(total_probes)},
         "figures": sorted(p.name for p in figures.glob("*.png")),
+    }
+
+
+def _best_singles(names: list[str], families, epochs: dict, results: list[dict], table) -> dict:
+    """The ``best_single*`` blocks of the evaluation. The best single controller is chosen on
+    the model-building epochs (*epochs*: ``controller -> family -> scores``), the robot's
+    experience of each controller before learning, and evaluated on the fresh setups;
+    choosing it on the evaluation setups themselves (the ``_hindsight`` blocks) picks the
+    luckiest of close controllers. Ties go to the earlier controller of *names*."""
+    alone = {n: [r["alone"][n] for r in results] for n in names}
+
+    def best_of(mean_score) -> str:
+        return max(names, key=lambda n: (mean_score(n), -names.index(n)))
+
+    def per_family_rows(chosen):
+        return [r["alone"][chosen[r["family"]]] for r in results]
+
+    best = best_of(lambda n: float(np.mean([s for f in families for s in epochs[n][f]])))
+    per_family = {f: best_of(lambda n: float(np.mean(epochs[n][f]))) for f in families}
+    hindsight = best_of(lambda n: table(alone[n])["mean_score"] or 0.0)
+    per_family_hindsight = {f: best_of(lambda n: table(alone[n], f)["mean_score"] or 0.0) for f in families}
+    return {
+        "best_single": {"controller": best, "chosen_on": "model epochs", **table(alone[best])},
+        "best_single_per_family": {"controllers": per_family, "chosen_on": "model epochs",
+                                   **table(per_family_rows(per_family))},
+        "best_single_hindsight": {"controller": hindsight, "chosen_on": "evaluation", **table(alone[hindsight])},
+        "best_single_per_family_hindsight": {"controllers": per_family_hindsight, "chosen_on": "evaluation",
+                                             **table(per_family_rows(per_family_hindsight))},
     }
 
 
