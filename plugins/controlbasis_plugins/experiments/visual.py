@@ -322,21 +322,7 @@ def summarise(context, data, cv, trained, learner, trial_setups, recommendations
 
     test_fams = fold_test_families(data.families(), [c["symmetry_order"] for c in data.labels],
                                    context.seed, params.folds)
-    for fold, fams in zip(cv["folds"], test_fams):
-        if len(fams) != fold["n_test"]:
-            raise ModelError("cross_validate's fold assignment is not the one this experiment replays")
-    errors = [(e, f) for fold, fams in zip(cv["folds"], test_fams) for e, f in zip(fold["errors_deg"], fams)]
-    orientation = {
-        "folds": params.folds,
-        "n_test": len(errors),
-        "median_abs_error_deg": _round(cv["median_abs_error_deg"]),
-        "frac_within_15deg": _round(cv["frac_within_15deg"]),
-        "frac_no_recommendation": _round(cv["frac_no_recommendation"]),
-        "grasp_type_accuracy": _round(cv["grasp_type_accuracy"]),
-        "per_family": {f: _error_stats([e for e, g in errors if g == f]) for f in sorted({g for _, g in errors})},
-        "per_fold": [{k: _round(v) if isinstance(v, float) else v for k, v in fold.items() if k != "errors_deg"}
-                     for fold in cv["folds"]],
-    }
+    orientation = _orientation_summary(cv, test_fams, params.folds)
 
     figures = context.out / "figures"
     fig15_orientation_errors(figures / "fig15_orientation_errors.png", cv, test_fams)
@@ -367,6 +353,27 @@ def summarise(context, data, cv, trained, learner, trial_setups, recommendations
         **({"oracle_targets": oracle_targets} if oracle_targets is not None else {}),
         "figures": sorted(p.name for p in figures.glob("*.png")),
         "timing": {k: round(v, 3) if isinstance(v, float) else v for k, v in timing.items()},
+    }
+
+
+def _orientation_summary(cv: dict, test_fams: list[list[str]], folds: int) -> dict:
+    """``orientation_prediction``: the cross-validation's figures, also per family of the
+    held-out objects (*test_fams*, per fold, in :func:`~..vision.learner.cross_validate`'s
+    order)."""
+    for fold, fams in zip(cv["folds"], test_fams):
+        if len(fams) != fold["n_test"]:
+            raise ModelError("cross_validate's fold assignment is not the one this experiment replays")
+    errors = [(e, f) for fold, fams in zip(cv["folds"], test_fams) for e, f in zip(fold["errors_deg"], fams)]
+    return {
+        "folds": folds,
+        "n_test": len(errors),
+        "median_abs_error_deg": _round(cv["median_abs_error_deg"]),
+        "frac_within_15deg": _round(cv["frac_within_15deg"]),
+        "frac_no_recommendation": _round(cv["frac_no_recommendation"]),
+        "grasp_type_accuracy": _round(cv["grasp_type_accuracy"]),
+        "per_family": {f: _error_stats([e for e, g in errors if g == f]) for f in sorted({g for _, g in errors})},
+        "per_fold": [{k: _round(v) if isinstance(v, float) else v for k, v in fold.items() if k != "errors_deg"}
+                     for fold in cv["folds"]],
     }
 
 
