@@ -10,6 +10,8 @@ from controlbasis_plugins.grasp.mu0 import COINCIDENT_DISTANCE, MU0_CAP, mu0, mu
 from controlbasis_plugins.grasp.mu0_bench import linprog_mu0_baseline
 from controlbasis_plugins.grasp.wrench import DegenerateGraspError, wrench_residual
 
+from exact_planar import exact_planar_mu0
+
 OPPOSED = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
 
 
@@ -124,6 +126,41 @@ def test_collinear_triples_agree_with_linprog():
             assert math.isinf(ours) == math.isinf(reference)
             if math.isfinite(ours) and reference < 100.0:
                 assert abs(math.atan(ours) - math.atan(reference)) <= 1e-6
+
+
+def _collinear_triples(rng, count):
+    """Random collinear triples on the x axis with normals in the plane z = 0."""
+    for _ in range(count):
+        x = np.sort(rng.uniform(-0.05, 0.05, 3))
+        points = np.stack([x, np.zeros(3), np.zeros(3)], 1)
+        heading = rng.choice([np.pi / 2, -np.pi / 2], 3) + rng.normal(0.0, 0.6, 3)
+        yield points, np.stack([np.cos(heading), np.sin(heading), np.zeros(3)], 1)
+
+
+@pytest.mark.parametrize("beta", [0.0, 0.5, 0.75])
+def test_collinear_triples_agree_with_the_exact_rational_reference(beta):
+    # Two of these (seed 11) were off by 1.2e-6 and 1.5e-6 rad: daqp points that broke a
+    # load row by 5e-7 passed a 1e-7 * |f| check, and at beta = 0 the bracketing stalled
+    # high where the infimum leaves a contact unloaded. Measured since: 1.5e-8 at worst.
+    rng = np.random.default_rng(11)
+    for points, normals in _collinear_triples(rng, 10):
+        turn = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+        ours = mu0(points @ turn.T + [0.1, -0.2, 0.3], normals @ turn.T, beta)
+        exact = exact_planar_mu0(points[:, :2], normals[:, :2], beta)
+        assert math.isinf(ours) == math.isinf(exact)
+        if math.isfinite(exact):
+            assert abs(math.atan(ours) - math.atan(exact)) <= 1e-6
+
+
+def test_the_exact_reference_knows_textbook_grasps():
+    # Two opposed contacts need no friction; tilted by 30 degrees each they need tan 30.
+    opposed = exact_planar_mu0([[0.0, 0.0], [0.1, 0.0]], [[1.0, 0.0], [-1.0, 0.0]], 0.75)
+    tilt = math.radians(30.0)
+    tilted = exact_planar_mu0([[0.0, 0.0], [0.1, 0.0]],
+                              [[math.cos(tilt), math.sin(tilt)], [-math.cos(tilt), math.sin(tilt)]], 0.75)
+    parallel = exact_planar_mu0([[0.0, 0.0], [0.1, 0.0]], [[0.0, 1.0], [0.0, 1.0]], 0.75)
+    assert opposed == 0.0 and tilted == pytest.approx(math.tan(tilt), rel=1e-12)
+    assert math.isinf(parallel)  # both push the same way: no internal force
 
 
 def test_a_collinear_grasp_in_a_batch_is_answered_as_alone():

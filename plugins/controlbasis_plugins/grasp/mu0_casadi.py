@@ -14,8 +14,9 @@ approximation refined with cutting planes:
 * At a trial ``theta`` the QP ``min ||f||^2`` (H = I: strictly convex, so daqp's verdicts
   are clean) over ``G f = 0``, the normalisation, the load rows and the cuts is solved.
   *Infeasible* means infeasible for the true cones too (outer approximation): a lower
-  bound. A returned point is checked against every linear constraint (tolerance 1e-7
-  scaled by |f|); if it passes, the cone angle it actually needs is an achievable value,
+  bound. A returned point is checked against every linear constraint (tolerance 1e-9
+  scaled by |f|: at 1e-7 points breaking a load row by 5e-7 passed, and their angle undercut
+  the true mu0 by 1e-6 rad; the HiGHS referee runs at 1e-10 for the same reason); if it passes, the cone angle it actually needs is an achievable value,
   hence an upper bound, whatever the solver's flag said. Where the point leaves a true
   cone, the slot of that contact is refilled with the tangent direction of its force
   (the deepest cut at that point).
@@ -31,7 +32,8 @@ approximation refined with cutting planes:
 The solver is built once per contact count and reused: every call only passes new
 numbers (points, normals, ``theta``, cut directions) into the same sparsity pattern.
 For ``beta = 0`` this solver computes the *closed* infimum (rows ``a_i >= 0``: a contact
-may end up unloaded, and then needs no friction). The strict infimum (``a_i > 0``) can be
+may end up unloaded, and then needs no friction), as the least of the bracketed value and
+the closed infima of the grasps without one contact (where the infimum unloads a contact). The strict infimum (``a_i > 0``) can be
 larger where an unloaded contact's cone cannot take any internal force, e.g. a normal far
 out of the plane of three contacts; the exact three-contact path in :mod:`.mu0` handles
 that case, and for planar grasps the two agree; so they do for three collinear contacts
@@ -43,12 +45,14 @@ feasibility.)
 
 from __future__ import annotations
 
+import functools
+
 import casadi as ca
 import numpy as np
 
 from controlbasis.errors import GraspError
 
-from .mu0 import DEFAULT_BETA, MU0_CAP, THETA_TOLERANCE, check_beta
+from .mu0 import DEFAULT_BETA, MU0_CAP, THETA_TOLERANCE, _mu0_two_scalar, check_beta
 from .wrench import validate_contacts
 
 STATIC_CUTS = 8
@@ -58,7 +62,7 @@ MAX_SOLVES = 400
 MAX_REPEATS = 4
 """Bisection steps in a row at the same theta (cuts refined after each) before that theta
 is accepted as the upper end without a verified point there (``tolerance_accepts``)."""
-VERIFY_TOLERANCE = 1e-7
+VERIFY_TOLERANCE = 1e-9
 """Linear rows of a returned point must hold to this, scaled by max(1, |f|)."""
 CONE_TOLERANCE = 1e-10
 """Radians: a point whose forces need at most theta + this passes the cone check at theta
@@ -70,6 +74,7 @@ it needs no friction; daqp cannot resolve the direction of a force of that size)
 # Measured: with daqp's defaults (and even primal_tol = 1e-10 alone) it reported success for
 # points violating a cut by 1.4e-6; zero_tol = 1e-15 made the same verdict come out right.
 _DAQP_OPTIONS = {"primal_tol": 1e-12, "zero_tol": 1e-15}
+_HIGHS_OPTIONS = {"output_flag": False, "primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
 
 
 class CasadiMu0Solver:
@@ -118,7 +123,7 @@ class CasadiMu0Solver:
         """HiGHS on the same rows (a feasibility LP), the referee where daqp's point fails."""
         if dim not in self._lps:
             structure = {"h": ca.Sparsity(dim, dim), "a": ca.Sparsity.dense(self.n_rows, dim)}
-            options = {"error_on_fail": False, "print_time": False, "highs": {"output_flag": False}}
+            options = {"error_on_fail": False, "print_time": False, "highs": _HIGHS_OPTIONS}
             self._lps[dim] = ca.conic(f"mu0_highs_{self.k}_{dim}", "highs", structure, options)
         return self._lps[dim]
 
@@ -129,12 +134,28 @@ class CasadiMu0Solver:
         p, n = validate_contacts(points, normals, min_contacts=2)
         if p.shape[0] != self.k:
             raise GraspError(f"this solver was built for {self.k} contacts, got {p.shape[0]}")
-        grasp = _Grasp(self, p, n)
-        theta = grasp.bracket(np.ones(self.k))
-        if theta >= np.pi / 2:
-            return float("inf")
-        value = float(np.tan(theta))
+        value = float(np.tan(min(_Grasp(self, p, n).bracket(np.ones(self.k)), np.pi / 2)))
+        if self.beta == 0.0:
+            value = min(value, self._best_without_one(p, n))
         return value if value <= MU0_CAP else float("inf")
+
+    def _best_without_one(self, p: np.ndarray, n: np.ndarray) -> float:
+        """The least closed infimum over the grasps of ``k - 1`` of these contacts (beta = 0).
+
+        Where the closed infimum is reached with a contact unloaded (``a_i = 0``, so
+        ``f_i = 0``), the others hold a grasp of their own; near that point the least-norm
+        QP point has a vanishing load whose direction daqp cannot resolve, and the
+        bracketing stalls up to 1e-6 rad high. Solving the sub-grasps (two contacts in
+        closed form) makes the value exact there.
+        """
+        values = []
+        for drop in range(self.k):
+            keep = [i for i in range(self.k) if i != drop]
+            if self.k == 3:
+                values.append(_mu0_two_scalar(p[keep].tolist(), n[keep].tolist(), 0.0))
+            else:
+                values.append(_sub_solver(self.k - 1).mu0(p[keep], n[keep]))
+        return min(values)
 
 
 class _Grasp:
@@ -299,6 +320,11 @@ class _Grasp:
         self.directions[i, slot] = direction
         self.next_slot[i] = (self.next_slot[i] + 1) % ADAPTIVE_CUTS
         return True
+
+
+@functools.lru_cache(maxsize=4)
+def _sub_solver(k: int) -> CasadiMu0Solver:
+    return CasadiMu0Solver(k, 0.0)
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
