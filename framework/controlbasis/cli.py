@@ -140,6 +140,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def installed_version() -> str:
+    """The version in the installed distribution's metadata (pyproject's ``version``, the
+    one source of it)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("controlbasis")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
+
+
 def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
     """The parser; with *plugins* not None, a kernel with the built-ins, entry points and
     *plugins* adds its plugins' subcommands (``cb_add_commands``)."""
@@ -151,6 +162,7 @@ def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
         prog="controlbasis",
         description="Control bases, DEDS supervisors and developmental grasp learning (see README.md).",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {installed_version()}")
     parser.add_argument("-p", "--plugin", action="append", default=[], metavar="MODULE",
                         help="also load this importable plugin module (repeatable; before COMMAND)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
