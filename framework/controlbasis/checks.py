@@ -1,4 +1,8 @@
-"""``check_plugin``: let plugin authors check their plugin the way the kernel will use it.
+"""``check_plugin`` and the behaviour checkers: let plugin authors check their plugin the way
+the kernel will use it.
+
+``check_world``, ``check_controller`` and ``check_grasp_metric`` run what a plugin
+contributes against its contract; CI runs them over every built-in.
 
 In the spirit of Gymnasium's ``check_env``: register the plugin in a fresh manager (with
 the built-ins, so cross-references resolve), call every collecting hook it implements and
@@ -8,11 +12,16 @@ check what comes back. Returns a list of human-readable warnings; raises
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from types import ModuleType
+from typing import Any
 
+from .contact import ContactReading, ContactWorld, ProbeOutcome, ProbeResult, WorldSpec
+from .control import Controller, Status, StepResult
 from .errors import PluginError
 from .experiment import BenchmarkSpec, ExperimentSpec
 from .kernel import Kernel
+from .quality import GraspMetric, GraspMetricSpec
 from .resources import PotentialSpec, ResourceType
 
 _EXPECTED = {
@@ -21,6 +30,8 @@ _EXPECTED = {
     "cb_experiments": ExperimentSpec,
     "cb_benchmarks": BenchmarkSpec,
     "cb_object_families": str,
+    "cb_worlds": WorldSpec,
+    "cb_grasp_metrics": GraspMetricSpec,
 }
 
 
@@ -46,6 +57,10 @@ def check_plugin(plugin: str | ModuleType | object, *, with_builtins: bool = Tru
                 raise PluginError(f"plugin {name!r}: {hook} returned {item!r}, expected {expected.__name__}")
         if not result:
             warnings.append(f"plugin {name!r}: {hook} contributes nothing")
+    if "cb_grasp_metrics" in implemented:  # each metric, built with its defaults, on textbook grasps
+        impl = next(i for i in manager.hook.cb_grasp_metrics.get_hookimpls() if i.plugin is registered)
+        for spec in impl.function():
+            check_grasp_metric(spec.build(spec.parameters()))
     # Cross-references: every potential's resource types must be declared by someone.
     types = kernel.resource_types
     for potential in kernel.potentials:
@@ -53,3 +68,152 @@ def check_plugin(plugin: str | ModuleType | object, *, with_builtins: bool = Tru
             if needed not in types or types[needed].kind != kind:
                 warnings.append(f"potential {potential.name!r} needs {kind} type {needed!r}, which no plugin declares")
     return warnings
+
+
+# --- behaviour contracts (as Gymnasium's check_env: run it, and say what breaks) -------------
+
+
+def check_world(world: Any, obj: Any, theta_h: float = 0.3, seed: int = 0) -> None:
+    """Check that *world* keeps the :class:`~controlbasis.contact.ContactWorld` contract on
+    *obj* (an object of a family its plugin provides): placing, reading, probing, releasing,
+    the probe counter, ground truth, and determinism under a reseed. Raises PluginError."""
+    import numpy as np
+
+    if not isinstance(world, ContactWorld):
+        missing = [n for n in ("fingers", "reseed", "reset", "place", "probe", "release", "read", "engaged",
+                               "probes", "contacts_world") if not hasattr(world, n)]
+        raise PluginError(f"world {type(world).__name__}: not a ContactWorld (missing {', '.join(missing)})")
+    fingers = tuple(world.fingers)
+    if not fingers or not all(isinstance(f, str) for f in fingers):
+        raise PluginError(f"world {type(world).__name__}: fingers must be a non-empty tuple of labels, got {fingers!r}")
+
+    def trial() -> list:
+        world.reseed(np.random.default_rng(seed))
+        world.reset(obj, theta_h)
+        if world.engaged or world.probes != 0:
+            raise PluginError(f"world {type(world).__name__}: reset() must free every finger and zero the probes")
+        placed = world.place(fingers)
+        if set(placed) != set(fingers) or not all(isinstance(r, ProbeResult) for r in placed.values()):
+            raise PluginError(f"world {type(world).__name__}: place() must return a ProbeResult per finger")
+        if world.probes != 0:
+            raise PluginError(f"world {type(world).__name__}: place() must not count as probes")
+        record = []
+        for finger in fingers:
+            reading = world.read(finger)
+            _check_reading(world, finger, reading, placed[finger].outcome is ProbeOutcome.CONTACT)
+            record.append(_reading_key(reading))
+        touching = [f for f in fingers if world.read(f).in_contact]
+        if set(touching) != set(world.engaged):
+            raise PluginError(f"world {type(world).__name__}: engaged {world.engaged} but in contact {touching}")
+        truth = world.contacts_world()
+        if set(truth) != set(touching):
+            raise PluginError(f"world {type(world).__name__}: contacts_world() must hold the engaged fingers")
+        if touching:
+            result = world.probe(touching[0], np.array([0.0, 0.002, 0.0]))
+            if not isinstance(result, ProbeResult) or not isinstance(result.outcome, ProbeOutcome):
+                raise PluginError(f"world {type(world).__name__}: probe() must return a ProbeResult")
+            if world.probes != 1:
+                raise PluginError(f"world {type(world).__name__}: one probe() must count one probe, counted "
+                                  f"{world.probes}")
+            record.append((result.outcome, _reading_key(world.read(touching[0]))))
+            world.release(touching[0])
+            if world.read(touching[0]).in_contact or touching[0] in world.engaged:
+                raise PluginError(f"world {type(world).__name__}: a released finger must read no contact")
+        return record
+
+    if trial() != trial():
+        raise PluginError(f"world {type(world).__name__}: the same seed gave other readings (worlds draw noise "
+                          "only from the generator reseed() gives them)")
+
+
+def _check_reading(world: Any, finger: str, reading: Any, touching: bool) -> None:
+    import numpy as np
+
+    name = type(world).__name__
+    if not isinstance(reading, ContactReading):
+        raise PluginError(f"world {name}: read({finger!r}) must return a ContactReading, got {type(reading).__name__}")
+    if reading.in_contact != touching:
+        raise PluginError(f"world {name}: read({finger!r}).in_contact disagrees with place()'s outcome")
+    if reading.in_contact:
+        position, normal = np.asarray(reading.position, float), np.asarray(reading.normal, float)
+        if position.shape != (3,) or normal.shape != (3,) or not (np.isfinite(position).all() and np.isfinite(normal).all()):
+            raise PluginError(f"world {name}: read({finger!r}) must give finite (3,) position and normal")
+        if abs(float(np.linalg.norm(normal)) - 1.0) > 1e-6:
+            raise PluginError(f"world {name}: read({finger!r}).normal must be a unit vector")
+
+
+def _reading_key(reading: Any) -> tuple:
+    if not reading.in_contact:
+        return (reading.finger, False)
+    return (reading.finger, True, tuple(map(float, reading.position)), tuple(map(float, reading.normal)))
+
+
+def check_controller(make: Callable[[], Any], world: Any, prepare: Callable[[], None], budget: int = 50) -> None:
+    """Check the :class:`~controlbasis.control.Controller` contract: *make()* builds the
+    controller, *prepare()* sets *world* up for it (its fingers placed); it must step with
+    :class:`~controlbasis.control.StepResult` s, record finite ``(eps, eps_dot)``
+    observations, end CONVERGED or FAILED (or run out of *budget* steps), and do the same
+    again after the same preparation. Raises PluginError."""
+    import math
+
+    def run() -> tuple:
+        prepare()
+        controller = make()
+        if not isinstance(controller, Controller):
+            raise PluginError(f"controller {type(controller).__name__}: not a Controller (begin, step, labels, "
+                              "observations)")
+        controller.begin()
+        status, steps = Status.RUNNING, 0
+        while status is Status.RUNNING and steps < budget:
+            result = controller.step(world)
+            if not isinstance(result, StepResult) or not isinstance(result.status, Status):
+                raise PluginError(f"controller {type(controller).__name__}: step() must return a StepResult")
+            status, steps = result.status, steps + 1
+        for eps, eps_dot in controller.observations:
+            if not (math.isfinite(eps) and math.isfinite(eps_dot)):
+                raise PluginError(f"controller {type(controller).__name__}: observations must be finite (eps, "
+                                  f"eps_dot), got {(eps, eps_dot)}")
+        return status, steps, list(controller.observations)
+
+    if run() != run():
+        raise PluginError("controller: the same world and seed gave another run")
+
+
+def check_grasp_metric(metric: Any) -> None:
+    """Check the :class:`~controlbasis.quality.GraspMetric` contract on textbook grasps: an
+    opposed pair scores at least as well as the same pair tilted by 30 degrees, which scores
+    at least as well as parallel pushes; scores lie in [0, 1]; a degenerate grasp (coincident
+    contacts, one contact) gives ``worst`` and score 0 without raising; values repeat."""
+    import math
+
+    import numpy as np
+
+    if not isinstance(metric, GraspMetric):
+        raise PluginError(f"metric {type(metric).__name__}: not a GraspMetric (name, worst, value, score)")
+    name = metric.name
+    tilt = math.radians(30.0)
+    points = np.array([[0.0, 0.0, 0.0], [0.08, 0.0, 0.0]])
+    grasps = {
+        "opposed": np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]]),
+        "tilted": np.array([[math.cos(tilt), math.sin(tilt), 0.0], [-math.cos(tilt), math.sin(tilt), 0.0]]),
+        "parallel": np.array([[0.0, 1.0, 0.0], [0.0, 1.0, 0.0]]),
+    }
+    scores = {}
+    for label, normals in grasps.items():
+        value = metric.value(points, normals)
+        if value != metric.value(points, normals):
+            raise PluginError(f"metric {name}: value() of the {label} grasp changed between calls")
+        scores[label] = float(metric.score(value))
+        if not 0.0 <= scores[label] <= 1.0:
+            raise PluginError(f"metric {name}: score of the {label} grasp is {scores[label]}, not in [0, 1]")
+    if not scores["opposed"] >= scores["tilted"] >= scores["parallel"]:
+        raise PluginError(f"metric {name}: scores must not rise from opposed to tilted to parallel contacts, got "
+                          f"{scores}")
+    for label, (p, n) in {"coincident": (np.zeros((2, 3)), grasps["opposed"]),
+                          "one contact": (points[:1], grasps["opposed"][:1])}.items():
+        try:
+            value = metric.value(p, n)
+        except Exception as exc:  # noqa: BLE001 - the contract is "no exception"
+            raise PluginError(f"metric {name}: a {label} grasp must give worst, not raise {exc!r}") from None
+        if not (value == metric.worst or (math.isnan(value) and math.isnan(metric.worst))) or metric.score(value) != 0.0:
+            raise PluginError(f"metric {name}: a {label} grasp must give worst ({metric.worst}) and score 0")

@@ -25,8 +25,10 @@ import pluggy
 if TYPE_CHECKING:
     import argparse
 
+    from .contact import WorldSpec
     from .experiment import BenchmarkSpec, ExperimentSpec
     from .kernel import Kernel
+    from .quality import GraspMetricSpec
     from .resources import PotentialSpec, ResourceType
 
 PROJECT = "controlbasis"
@@ -52,12 +54,44 @@ def cb_potentials() -> list[PotentialSpec]:
     """Contribute artificial potentials to the control basis.
 
     A potential states which resources it needs (a sensor type, an effector type, whether
-    each sensor must ride on its effector, and how many). The kernel composes a
+    each sensor must ride on its effector, and how many) and carries its control law
+    (``control_law``: the bound sensors' readings in, the motion of the bound effectors
+    out, as a :class:`~controlbasis.control.Controller`). The kernel composes a
     controller for every consistent combination of a robot's resources; e.g. the wrench
     residual needing two or more fingertip contacts yields (T,1), (T,2), (1,2), (T,1,2)
-    on a three-fingered hand.
+    on a three-fingered hand, and :meth:`~controlbasis.Kernel.controller` builds the
+    runnable one. :func:`~controlbasis.checks.check_controller` tests a law's contract.
 
     :return: a list of :class:`~controlbasis.resources.PotentialSpec`.
+    """
+
+
+@hookspec
+def cb_worlds() -> list[WorldSpec]:
+    """Contribute worlds that simulate (or drive) a robot's sensors and effectors.
+
+    A robot's ``robot.toml`` names its world in ``[parameters] world = "NAME"``; the kernel
+    builds it with :meth:`~controlbasis.Kernel.world`. A world binds the resource types to
+    something that runs: contact sensors to readings, fingers to place, probe and release
+    (the :class:`~controlbasis.contact.ContactWorld` protocol, which
+    :func:`~controlbasis.checks.check_world` tests). The DART plugin contributes
+    ``dart_grasp`` (the Salisbury hand) and ``dart_barrett`` (the Barrett BH8).
+
+    :return: a list of :class:`~controlbasis.contact.WorldSpec`.
+    """
+
+
+@hookspec
+def cb_grasp_metrics() -> list[GraspMetricSpec]:
+    """Contribute grasp-quality metrics a schedule can score grasps with.
+
+    A schedule selects one in ``[parameters.quality]`` (``metric = "NAME"`` and the
+    metric's own keys, validated by the spec's ``parameters`` model); every experiment
+    scores terminal grasps, rewards learners and summarises through it. The grasp plugin
+    contributes ``mu0`` (parameter ``beta``, the load-sharing floor).
+    :func:`~controlbasis.checks.check_grasp_metric` tests a metric's contract.
+
+    :return: a list of :class:`~controlbasis.quality.GraspMetricSpec`.
     """
 
 

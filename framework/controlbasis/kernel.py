@@ -16,6 +16,7 @@ only when a world, a solver or a filter bank is actually built.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from types import ModuleType
@@ -23,14 +24,23 @@ from typing import Any
 
 from pydantic import BaseModel
 
+from .contact import ContactWorld, WorldSpec
+from .control import Controller
 from .errors import ControlBasisError, PluginError, RobotError, ScheduleError, SupervisorError, unknown_name
 from .experiment import BenchmarkSpec, ExperimentSpec
 from .plugins import PluginManager, create_plugin_manager
-from .resources import ControlBasis, PotentialSpec, ResourceType, compose_basis
+from .quality import GraspMetric, GraspMetricSpec
+from .resources import ControlBasis, ControllerSpec, PotentialSpec, ResourceType, compose_basis
 from .robot import Robot, load_robot
 from .schedule import Schedule, check_against, source_of
 from .supervision import RESET, Synthesis, learn_event, release_event, synthesise
 from .validation import validate
+
+
+_SHARED: dict[tuple, "Kernel"] = {}
+
+DEFAULT_WORLD = "dart_grasp"
+"""The world of a robot whose ``robot.toml`` names none."""
 
 
 def _collect(results: list[list | None], what: str) -> list:
@@ -80,6 +90,17 @@ class Kernel:
         self.hook.cb_configure(kernel=self)
 
     @classmethod
+    def shared(cls, plugins: Sequence[str] = ()) -> "Kernel":
+        """This process's kernel with the built-ins, entry points and *plugins* (dotted module
+        names), built on first use and reused: worker processes reach the behaviour plugins
+        contribute (worlds, control laws, metrics) through it without a kernel being sent."""
+        key = (tuple(plugins), os.environ.get("CONTROLBASIS_PLUGINS", ""),
+               os.environ.get("CONTROLBASIS_DISABLE_PLUGIN_AUTOLOAD", ""))
+        if key not in _SHARED:
+            _SHARED[key] = cls(tuple(plugins))
+        return _SHARED[key]
+
+    @classmethod
     def for_schedule(cls, schedule: Schedule, **kwargs: Any) -> "Kernel":
         """A kernel with the built-ins, entry points and the modules *schedule* names."""
         try:
@@ -99,6 +120,14 @@ class Kernel:
     @property
     def potentials(self) -> list[PotentialSpec]:
         return _collect(self.hook.cb_potentials(), "potential")
+
+    @property
+    def worlds(self) -> dict[str, WorldSpec]:
+        return {w.name: w for w in _collect(self.hook.cb_worlds(), "world")}
+
+    @property
+    def grasp_metrics(self) -> dict[str, GraspMetricSpec]:
+        return {m.name: m for m in _collect(self.hook.cb_grasp_metrics(), "grasp metric")}
 
     @property
     def object_families(self) -> list[str]:
@@ -132,6 +161,48 @@ class Kernel:
         """The control basis composed for *robot* from every plugin's potentials."""
         robot = self.robot(robot)
         return compose_basis(robot.name, robot.sensors, robot.effectors, self.potentials)
+
+    # --- behaviour: worlds, controllers, metrics -----------------------------------------
+
+    def world_spec(self, robot: str | Robot) -> WorldSpec:
+        """The world *robot*'s ``robot.toml`` names (``[parameters] world``; default
+        ``dart_grasp``), or RobotError with a did-you-mean."""
+        robot = self.robot(robot)
+        name = robot.parameters.get("world", DEFAULT_WORLD)
+        worlds = self.worlds
+        if not isinstance(name, str) or name not in worlds:
+            raise RobotError(unknown_name("world", name, worlds, where=f"{robot.source}: parameters.world")
+                             + " (plugins contribute worlds through cb_worlds)")
+        return worlds[name]
+
+    def world(self, robot: str | Robot, **options: Any) -> ContactWorld:
+        """Build the world of *robot* (a name under ``robots/``, a folder, or a loaded Robot;
+        see :meth:`world_spec`); *options* go to its ``build`` (``position_noise``,
+        ``normal_noise``, ``rng``)."""
+        loaded = self.robot(robot)
+        where = robot if isinstance(robot, str) else str(loaded.directory or loaded.name)
+        return self.world_spec(loaded).build(where, **options)
+
+    def controller(self, controller: ControllerSpec, params: Any = None) -> Controller:
+        """The runnable controller of a composed *controller* (an entry of :meth:`basis`),
+        built by its potential's control law with tuning *params* (``None``: defaults)."""
+        potentials = {p.name: p for p in self.potentials}
+        potential = potentials.get(controller.potential)
+        if potential is None or potential.control_law is None:
+            raise PluginError(f"controller {controller.name!r}: potential {controller.potential!r} has no control "
+                              "law (a PotentialSpec's control_law builds the runnable controller)")
+        return potential.control_law(controller, params)
+
+    def grasp_metric(self, name: str, parameters: Any = None, *, where: str = "quality.metric") -> GraspMetric:
+        """Build the grasp metric *name* with *parameters* (a dict or the spec's model;
+        ``None``: its defaults), validated at this boundary."""
+        metrics = self.grasp_metrics
+        if name not in metrics:
+            raise ScheduleError(unknown_name("grasp metric", name, metrics, where=where))
+        spec = metrics[name]
+        if not isinstance(parameters, spec.parameters):
+            parameters = validate(spec.parameters, dict(parameters or {}), where.rsplit(".", 1)[0], ScheduleError)
+        return spec.build(parameters)
 
     # --- schedules -----------------------------------------------------------------------
 

@@ -11,7 +11,10 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
+
+if TYPE_CHECKING:
+    from .control import ControlLaw
 
 from .errors import RobotError
 
@@ -54,6 +57,10 @@ class PotentialSpec:
     each riding on its own effector of ``effector_type`` — of size ``min_count`` to
     ``max_count`` (``None``: all available). Otherwise it binds a set of sensors of that
     size and one effector of ``effector_type``.
+
+    ``control_law(controller_spec, params)`` builds the runnable controller of one composed
+    triple (:class:`~controlbasis.control.Controller`); ``None`` for a potential that only
+    names controllers for the supervisor (a plant run elsewhere reports their events).
     """
 
     name: str
@@ -64,6 +71,7 @@ class PotentialSpec:
     max_count: int | None = None
     paired: bool = True
     description: str = ""
+    control_law: ControlLaw | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         if self.min_count < 1 or (self.max_count is not None and self.max_count < self.min_count):
@@ -123,6 +131,19 @@ class ControlBasis:
         from .errors import ControlBasisError, unknown_name
 
         raise ControlBasisError(unknown_name("controller", name, self.names, where=self.robot))
+
+    def with_labels(self, labels: tuple[str, ...] | list[str], potential: str | None = None) -> ControllerSpec:
+        """The controller binding exactly the resources labelled *labels* (in order), of
+        *potential* if given; ControlBasisError if none or several."""
+        labels = tuple(labels)
+        found = [c for c in self.controllers if c.labels == labels and potential in (None, c.potential)]
+        if len(found) != 1:
+            from .errors import ControlBasisError
+
+            what = "no controller" if not found else f"{len(found)} controllers ({', '.join(c.name for c in found)})"
+            raise ControlBasisError(f"{self.robot}: {what} binds {', '.join(labels)}"
+                                    + (f" with potential {potential!r}" if potential else ""))
+        return found[0]
 
     def __iter__(self):
         return iter(self.controllers)

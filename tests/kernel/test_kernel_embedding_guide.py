@@ -78,10 +78,10 @@ def test_a_killed_run_continues_from_its_checkpoint(guide, monkeypatch):
     expected = module.main(schedule, str(guide / "whole"))
     trial = module.trial
 
-    def killed_at_130(session, learner, hand, rng, number, budget):
+    def killed_at_130(kernel, session, learner, hand, rng, number, budget):
         if number == 130:
             raise KeyboardInterrupt
-        return trial(session, learner, hand, rng, number, budget)
+        return trial(kernel, session, learner, hand, rng, number, budget)
 
     monkeypatch.setattr(module, "trial", killed_at_130)
     with pytest.raises(KeyboardInterrupt):
@@ -100,10 +100,11 @@ def _greedy_mean(module, schedule_file: Path, out: Path, controller: str | None 
     """Mean score on fresh objects of the learned greedy policy (or of *controller* alone)."""
     from controlbasis import Kernel, load_schedule
     from controlbasis.learning.qlearning import QLearner
-    from controlbasis_plugins.grasp.controller import GraspController, Status
+    from controlbasis.control import Status
 
     schedule = load_schedule(schedule_file)
-    session = Kernel.for_schedule(schedule).session(schedule)
+    kernel = Kernel.for_schedule(schedule)
+    session = kernel.session(schedule)
     session.end_stage()
     learner = QLearner.from_json(json.loads((out / "qtable.json").read_text())["learner"])
     hand, scores = module.EllipseHand(np.random.default_rng(100)), []
@@ -122,7 +123,7 @@ def _greedy_mean(module, schedule_file: Path, out: Path, controller: str | None 
             session.activate(action)
             labels = session.basis[action].labels
             hand.engage(labels)
-            pi = GraspController(labels)
+            pi = kernel.controller(session.basis[action])
             pi.begin()
             while pi.status is Status.RUNNING and probes < schedule.trials.timeout_probes:
                 pi.step(hand)

@@ -30,7 +30,7 @@ def test_urdf_matches_published_dimensions():
     assert world.hand.spread_range == pytest.approx((0.0, math.pi), abs=1e-5)
     assert world.hand.flex_range == pytest.approx((0.0, 2.44))
     assert world.hand.coupling == pytest.approx(0.84 / 2.44, rel=1e-4)
-    assert load_robot("barrett_bh8").parameters["world"] == "controlbasis_plugins.dart.barrett:BarrettWorld"
+    assert load_robot("barrett_bh8").parameters["world"] == "dart_barrett"
 
 
 @pytest.fixture()

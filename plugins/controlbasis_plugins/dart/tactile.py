@@ -17,23 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controlbasis.contact import ContactReading, no_contact
 from controlbasis.errors import SensorError
 
+__all__ = ["ContactReading", "TactileSensor", "no_contact"]
 
-@dataclass(frozen=True, eq=False)
-class ContactReading:
-    """What one fingertip sensor reports: *in_contact*, and if so the contact *position* (3,)
-    in m and unit inward surface *normal* (3,) (the direction the finger pushes), hand frame."""
-
-    finger: str
-    in_contact: bool
-    position: np.ndarray | None = None
-    normal: np.ndarray | None = None
-
-
-def no_contact(finger: str) -> ContactReading:
-    """The explicit no-contact reading."""
-    return ContactReading(finger, False, None, None)
 
 
 class TactileSensor:

@@ -12,7 +12,6 @@ hand's kinematics, guarded moves and sensing: :class:`.world.GraspWorld` (Salisb
 from __future__ import annotations
 
 import abc
-import enum
 import math
 import tempfile
 from collections import OrderedDict
@@ -25,31 +24,14 @@ from typing import Any, ClassVar
 import dartpy as dart
 import numpy as np
 
+from controlbasis.contact import ContactReading, ProbeOutcome, ProbeResult, no_contact
 from controlbasis.errors import EffectorError, RobotError, did_you_mean, unknown_name
 from controlbasis.robot import Robot, load_robot
 
 from .objects import ObjectSpec
-from .tactile import ContactReading, TactileSensor, no_contact
+from .tactile import TactileSensor
 
 _MESH_CACHE_SIZE = 64
-
-
-class ProbeOutcome(enum.Enum):
-    """How a guarded move ended."""
-
-    CONTACT = "contact"  # the fingertip touched the object
-    NO_CONTACT = "no_contact"  # place(): the finger closed its full range without touching; it is now free
-    UNREACHABLE = "unreachable"  # the move was not made; the finger is where it was
-
-
-@dataclass(frozen=True)
-class ProbeResult:
-    """The *outcome* of a move of *finger*, its *reading* afterwards, and *reason* if not CONTACT."""
-
-    finger: str
-    outcome: ProbeOutcome
-    reading: ContactReading
-    reason: str = ""
 
 
 @dataclass

@@ -48,29 +48,20 @@ class ControlModel(_Strict):
 
 
 def check_simulated_hand(kernel, schedule, parameters) -> None:
-    """``ExperimentSpec.check`` of the grasp experiments: DART must be able to simulate the
-    schedule's robot, which needs a URDF and a world class (``[parameters] world``)."""
-    import importlib.util
-
-    from controlbasis.errors import ScheduleError
+    """``ExperimentSpec.check`` of the grasp experiments: the schedule's robot needs a URDF
+    and a world some plugin contributes (``[parameters] world``, default ``dart_grasp``)."""
+    from controlbasis.errors import RobotError, ScheduleError
     from controlbasis.schedule import source_of
-
-    from .trials import DEFAULT_WORLD
 
     robot = kernel.robot(schedule.robot)
     where = f"{source_of(schedule)}: robot: {robot.source}"
     if robot.urdf_path is None:
         raise ScheduleError(f"{where} names no urdf, and experiment {schedule.experiment!r} simulates the "
                             "hand in DART from one (see robots/salisbury)")
-    spec = str(robot.parameters.get("world", DEFAULT_WORLD))
-    module, _, cls = spec.partition(":")
     try:
-        found = bool(module) and cls.isidentifier() and importlib.util.find_spec(module) is not None
-    except (ImportError, ValueError):
-        found = False
-    if not found:
-        raise ScheduleError(f"{where}: parameters.world: no world class {spec!r} (expected 'module:Class' "
-                            "of an importable module)")
+        kernel.world_spec(robot)
+    except RobotError as exc:
+        raise ScheduleError(f"{source_of(schedule)}: robot: {exc}") from None
 
 
 class WorldModel(_Strict):
@@ -79,8 +70,8 @@ class WorldModel(_Strict):
     position_noise: float = Field(default=0.0005, ge=0)
     normal_noise: float = Field(default=0.02, ge=0)
 
-    def config(self, robot: str) -> WorldConfig:
-        return WorldConfig(robot, self.position_noise, self.normal_noise)
+    def config(self, robot: str, plugins: tuple[str, ...] = ()) -> WorldConfig:
+        return WorldConfig(robot, self.position_noise, self.normal_noise, tuple(plugins))
 
 
 def stats(scores: Sequence[float], probes: Sequence[int]) -> dict:

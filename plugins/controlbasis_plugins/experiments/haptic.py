@@ -128,7 +128,7 @@ def model_epoch(task: tuple) -> dict:
     world_config, setup, labels, control, timeout, beta = task
     world = world_config.world()
     begin_trial(world, setup)
-    run = run_to_convergence(world, labels, control, timeout)
+    run = run_to_convergence(world, labels, control, timeout, world_config.kernel())
     return {"observations": run.observations, "probes": run.probes, "status": run.status,
             "score": score_of(true_mu0(world, labels, beta))}
 
@@ -278,7 +278,7 @@ def evaluation_trial(task: tuple) -> dict:
     out = {"family": setup.family, "alone": {}}
     for name, labels in runner.labels.items():
         begin_trial(world, setup)
-        run = run_to_convergence(world, labels, params.control.params(), schedule.trials.timeout_probes)
+        run = run_to_convergence(world, labels, params.control.params(), schedule.trials.timeout_probes, runner.kernel)
         out["alone"][name] = {"score": score_of(true_mu0(world, labels, params.beta)), "probes": run.probes}
     learned = runner.episode(setup, QLearner.from_json(learner_json))
     out["learned"] = {"score": learned.score, "probes": learned.probes, "controllers": learned.controllers}
@@ -326,7 +326,7 @@ def run(context: RunContext) -> dict:
     schedule, params = context.schedule, context.parameters
     basis = context.kernel.basis(schedule.robot)
     families = tuple(schedule.objects) or ("cylinder", "rectangular_prism", "triangular_prism")
-    world_config = context.world.config(schedule.robot)
+    world_config = context.world.config(schedule.robot, schedule.plugins)
     timing = {}
     started = time.perf_counter()
     models = build_phase(context, basis, families, world_config, params)

@@ -23,11 +23,11 @@ from pathlib import Path
 import numpy as np
 from pydantic import Field
 
-from controlbasis import hookimpl
+from controlbasis import Kernel, hookimpl
+from controlbasis.control import Status
 from controlbasis.errors import ScheduleError
 from controlbasis.experiment import ExperimentSpec, RunContext
 
-from ..grasp.controller import GraspController, Status
 from .common import ControlModel, WorldModel, _Strict, score_of, stats
 from .figures import new_figure, save
 from .haptic import HapticParameters
@@ -251,7 +251,7 @@ def _grasp_natively(hand, session, grasp, params: MagillaParameters, timeout: in
     session.activate(grasp.name)
     status = Status.FAILED
     if switch_fingers(hand, grasp.labels):
-        controller = GraspController(grasp.labels, params.control.params())
+        controller = Kernel.shared(session.schedule.plugins).controller(grasp, params.control.params())
         controller.begin()
         status = Status.RUNNING
         while status is Status.RUNNING and hand.probes < timeout:

@@ -34,9 +34,10 @@ def native_trial(task: tuple) -> dict:
     world_config, setup, controllers, control, timeout, betas = task
     world = world_config.world()
     out = {"family": setup.family, "controllers": {}}
+    kernel = world_config.kernel()
     for name, labels in controllers:
         begin_trial(world, setup)
-        run = run_to_convergence(world, labels, control, timeout)
+        run = run_to_convergence(world, labels, control, timeout, kernel)
         out["controllers"][name] = {
             "status": run.status,
             "probes": run.probes,
@@ -59,7 +60,7 @@ def run(context: RunContext) -> dict:
     schedule = context.schedule
     basis = context.kernel.basis(schedule.robot)
     controllers = [(c.name, c.labels) for c in basis]
-    world_config = context.world.config(schedule.robot)
+    world_config = context.world.config(schedule.robot, schedule.plugins)
     families = tuple(schedule.objects) or ("cylinder", "rectangular_prism", "triangular_prism")
     betas = tuple(sorted(set(params.beta_study) | {params.beta}))
     trial_setups = setups(context.seed, "native", schedule.trials.evaluation, families)

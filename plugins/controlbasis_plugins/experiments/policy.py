@@ -15,10 +15,11 @@ import dataclasses
 from collections.abc import Container
 from dataclasses import dataclass, field
 
-from controlbasis.kernel import Session
+from controlbasis.control import Controller, Status
+from controlbasis.kernel import Kernel, Session
 from controlbasis.learning.qlearning import QLearner, canonical_key
 
-from ..grasp.controller import ControllerParams, GraspController, Status
+from ..grasp.controller import ControllerParams
 from ..haptic.membership import MembershipEstimator
 from ..haptic.models import ModelSet
 from .common import score_of
@@ -52,7 +53,7 @@ class _Activation:
     """One activation of a controller within an episode."""
 
     name: str
-    controller: GraspController
+    controller: Controller
     estimator: MembershipEstimator | None
     status: Status
     pattern: frozenset[int] = frozenset()
@@ -69,6 +70,7 @@ class HapticPolicyRunner:
         """*session*'s basis may hold other controllers (a reach, say); the policy chooses
         among the controllers *models* describe."""
         self.world, self.session, self.control = world, session, control
+        self.kernel = Kernel.shared(session.schedule.plugins)  # the control laws of the basis
         self.decide_on_pattern = decide_on_pattern
         self.beta, self.timeout = beta, timeout
         self.labels = {c.name: c.labels for c in session.basis if c.name in models.controllers}
@@ -151,7 +153,7 @@ class HapticPolicyRunner:
         estimator = self.estimators.get(name)
         if estimator is not None:
             estimator.reset()
-        controller = GraspController(self.labels[name], self.control)
+        controller = self.kernel.controller(self.session.basis[name], self.control)
         controller.begin()
         placed = switch_fingers(self.world, self.labels[name])
         return _Activation(name, controller, estimator, Status.RUNNING if placed else Status.FAILED)
@@ -227,7 +229,7 @@ class HapticPolicyRunner:
                 session.failed(name)
                 status = Status.FAILED
             else:
-                controller = GraspController(self.labels[name], self.control)
+                controller = self.kernel.controller(self.session.basis[name], self.control)
                 controller.begin()
                 status = Status.RUNNING
                 while status is Status.RUNNING and world.probes - start < self.timeout:

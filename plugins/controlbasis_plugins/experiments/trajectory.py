@@ -129,19 +129,19 @@ def compound_trial(task: tuple) -> dict:
 
     native = names[int(trial_rng(seed, "compound/native-choice", setup.index).integers(len(names)))]
     begin_trial(world, setup)
-    run = run_to_convergence(world, runner.labels[native], control, timeout)
+    run = run_to_convergence(world, runner.labels[native], control, timeout, runner.kernel)
     out["native"] = {"score": score_of(true_mu0(world, runner.labels[native], haptic.beta)), "probes": run.probes}
     episode = runner.episode(setup, q)
     out["learned"] = {"score": episode.score, "probes": episode.probes}
     labels, yaw = (("T", "1"), setup.theta_h) if recommended is None else (recommended[0], recommended[1])
     begin_trial(world, setup)
     world.reset(world.object, yaw)
-    run = run_to_convergence(world, labels, control, timeout)
+    run = run_to_convergence(world, labels, control, timeout, runner.kernel)
     out["visual"] = {"score": score_of(true_mu0(world, labels, haptic.beta)), "probes": run.probes}
     if recommended is None:
         out["compound"] = dict(out["learned"])
     else:
-        first = "grasp(" + ",".join(labels) + ")"
+        first = runner.session.basis.with_labels(labels).name
         episode = runner.episode(setup, q, theta_h=yaw, first=first)
         out["compound"] = {"score": episode.score, "probes": episode.probes}
     return out
@@ -152,7 +152,7 @@ def run(context: RunContext) -> dict:
     kernel = context.kernel
     basis = kernel.basis(schedule.robot)
     families = tuple(schedule.objects) or ("cylinder", "rectangular_prism", "triangular_prism")
-    world_config = context.world.config(schedule.robot)
+    world_config = context.world.config(schedule.robot, schedule.plugins)
     session = kernel.session(schedule)
     stages = StageLog(context, session)
     haptic_context = dataclasses.replace(context, parameters=params.haptic)

@@ -14,9 +14,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from controlbasis import Kernel
+from controlbasis.control import Status
 from controlbasis.errors import DegenerateGraspError
+from controlbasis.resources import ControllerSpec
 
-from ..grasp.controller import ControllerParams, GraspController, Status
 from ..grasp.mu0 import DEFAULT_BETA, mu0
 
 _WORLDS: dict[tuple, object] = {}
@@ -27,48 +29,32 @@ def trial_rng(seed: int, phase: str, index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), zlib.crc32(phase.encode()), int(index)]))
 
 
-DEFAULT_WORLD = "controlbasis_plugins.dart.world:GraspWorld"
-
-
-def world_class(robot: str):
-    """The world class *robot*'s ``robot.toml`` names in ``[parameters] world = "module:Class"``
-    (default :data:`DEFAULT_WORLD`). Only modules of ``controlbasis_plugins`` or installed
-    plugins are imported, by name; nothing read from the file is evaluated."""
-    import importlib
-
-    from controlbasis.errors import RobotError
-    from controlbasis.robot import load_robot
-
-    spec = str(load_robot(robot).parameters.get("world", DEFAULT_WORLD))
-    module_name, _, class_name = spec.partition(":")
-    if not module_name or not class_name.isidentifier():
-        raise RobotError(f"{robot}: parameters.world: expected 'module:Class', got {spec!r}")
-    try:
-        return getattr(importlib.import_module(module_name), class_name)
-    except (ImportError, AttributeError) as exc:
-        raise RobotError(f"{robot}: parameters.world: cannot load {spec!r}: {exc}") from None
-
-
-def world_for(robot: str, position_noise: float, normal_noise: float):
-    """This process's grasp world for *robot* (built on first use, then reused)."""
-    key = (robot, float(position_noise), float(normal_noise))
+def world_for(robot: str, position_noise: float, normal_noise: float, plugins: tuple[str, ...] = ()):
+    """This process's grasp world for *robot* (built on first use through the world its
+    ``robot.toml`` names, then reused)."""
+    key = (robot, float(position_noise), float(normal_noise), tuple(plugins))
     if key not in _WORLDS:
-        cls = world_class(robot)
-        _WORLDS[key] = cls(robot, position_noise=position_noise, normal_noise=normal_noise,
-                           rng=np.random.default_rng(0))
+        _WORLDS[key] = Kernel.shared(plugins).world(robot, position_noise=position_noise, normal_noise=normal_noise,
+                                                     rng=np.random.default_rng(0))
     return _WORLDS[key]
 
 
 @dataclass(frozen=True)
 class WorldConfig:
-    """The schedule's ``[world]`` table, as the trials use it."""
+    """The schedule's ``[world]`` table and robot as the trials use them; *plugins* are the
+    schedule's plugin modules, whose worlds and control laws workers reach through
+    :meth:`Kernel.shared <controlbasis.Kernel.shared>`."""
 
     robot: str = "salisbury"
     position_noise: float = 0.0005
     normal_noise: float = 0.02
+    plugins: tuple[str, ...] = ()
 
     def world(self):
-        return world_for(self.robot, self.position_noise, self.normal_noise)
+        return world_for(self.robot, self.position_noise, self.normal_noise, self.plugins)
+
+    def kernel(self) -> Kernel:
+        return Kernel.shared(self.plugins)
 
 
 @dataclass(frozen=True)
@@ -153,21 +139,34 @@ class ControllerRun:
     observations: list[tuple[float, float]] = field(default_factory=list)
 
 
-def run_to_convergence(world, labels: tuple[str, ...], params: ControllerParams, probe_budget: int) -> ControllerRun:
-    """Place *labels*' fingers and run pi_c until it converges, fails or the budget ends."""
-    name = "grasp(" + ",".join(labels) + ")"
+def run_to_convergence(world, controller: ControllerSpec | tuple[str, ...], control, probe_budget: int,
+                       kernel: Kernel | None = None) -> ControllerRun:
+    """Place *controller*'s fingers and run it until it converges, fails or the budget ends.
+
+    *controller* is an entry of the robot's basis, or the labels of the fingers it binds
+    (looked up in the basis of ``world.robot``); *kernel* (default: this process's
+    built-ins) builds it from its potential's control law with tuning *control*."""
+    kernel = kernel or Kernel.shared()
+    if not isinstance(controller, ControllerSpec):
+        controller = controller_binding(kernel, world.robot, controller)
     start = world.probes
-    if not switch_fingers(world, labels):
-        return ControllerRun(name, Status.FAILED.value, 0)
-    controller = GraspController(labels, params)
-    controller.begin()
+    if not switch_fingers(world, controller.labels):
+        return ControllerRun(controller.name, Status.FAILED.value, 0)
+    running = kernel.controller(controller, control)
+    running.begin()
     status = Status.RUNNING
     while status is Status.RUNNING and world.probes - start < probe_budget:
-        status = controller.step(world).status
-    return ControllerRun(name, status.value if status is not Status.RUNNING else "timeout",
-                         world.probes - start, controller.observations)
+        status = running.step(world).status
+    return ControllerRun(controller.name, status.value if status is not Status.RUNNING else "timeout",
+                         world.probes - start, running.observations)
 
 
-def labels_of(controller: str) -> tuple[str, ...]:
-    """``"grasp(T,1)"`` -> ``("T", "1")``."""
-    return tuple(controller[controller.index("(") + 1 : -1].split(","))
+_BINDINGS: dict[tuple, ControllerSpec] = {}
+
+
+def controller_binding(kernel: Kernel, robot, labels: tuple[str, ...]) -> ControllerSpec:
+    """The controller of *robot*'s basis that binds the fingers *labels* (cached per process)."""
+    key = (id(kernel), getattr(robot, "source", robot), tuple(labels))
+    if key not in _BINDINGS:
+        _BINDINGS[key] = kernel.basis(robot).with_labels(labels)
+    return _BINDINGS[key]

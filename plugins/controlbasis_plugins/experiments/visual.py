@@ -195,7 +195,7 @@ def grasp_trial(task: tuple) -> dict:
     for name, labels, yaw in conditions:
         begin_trial(world, setup)  # the same tactile noise stream for every condition
         world.reset(obj, yaw)
-        run = run_to_convergence(world, labels, control, timeout)
+        run = run_to_convergence(world, labels, control, timeout, world_config.kernel())
         out[name] = {"score": score_of(true_mu0(world, labels, beta)), "probes": run.probes,
                      "controller": run.controller, "status": run.status}
     return out
@@ -243,7 +243,7 @@ def check_visual(kernel, schedule, params: VisualParameters) -> None:
 
 def run(context: RunContext) -> dict:
     schedule, params = context.schedule, context.parameters
-    world_config = context.world.config(schedule.robot)
+    world_config = context.world.config(schedule.robot, schedule.plugins)
     control = params.control.params()
     timeout = schedule.trials.timeout_probes
     timing: dict[str, float | bool] = {}

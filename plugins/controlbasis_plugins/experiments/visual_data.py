@@ -268,7 +268,7 @@ def grasp_candidates(settings: DataSettings, obj, phase: str, index: int) -> dic
         for c, yaw in enumerate(yaws):
             world.reseed(trial_rng(settings.seed, f"{phase}/{grasp_type}/{index}", c))
             world.reset(obj, float(yaw))
-            run = run_to_convergence(world, labels, settings.control, settings.timeout_probes)
+            run = run_to_convergence(world, labels, settings.control, settings.timeout_probes, settings.world.kernel())
             scores[t, c] = score_of(true_mu0(world, labels, settings.beta))
             probes[t, c] = run.probes
     best = {

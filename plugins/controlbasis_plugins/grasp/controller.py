@@ -30,11 +30,13 @@ Every probe yields an observation ``o = [eps, eps_dot]``: ``eps`` before the pro
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from controlbasis.contact import ProbeOutcome
+from controlbasis.control import Status, StepResult
 
 from .wrench import (
     DEFAULT_LENGTH_SCALE,
@@ -50,14 +52,6 @@ from .wrench import (
 #: Names the controller's algorithm for caches of its results (e.g. the visual context's
 #: labelled data): change it whenever a change of this module changes what pi_c does.
 ALGORITHM = "gauss-newton-step/2"  # /2: probes in the grasp plane by default (planar)
-
-
-class Status(enum.Enum):
-    """A controller's state: running, at its attractor (converged), or unable to go on."""
-
-    RUNNING = "running"
-    CONVERGED = "converged"
-    FAILED = "failed"
 
 
 @dataclass(frozen=True)
@@ -88,18 +82,6 @@ class ControllerParams:
     prior_curvature: float = 25.0
     max_curvature: float = 200.0
     planar: bool = True
-
-
-@dataclass
-class StepResult:
-    """One :meth:`GraspController.step`: the status after it, ``eps`` before the probe and
-    its change ``eps_dot`` over the probe, the finger that moved and why it stopped."""
-
-    status: Status
-    eps: float
-    eps_dot: float
-    finger: str | None = None
-    reason: str = ""
 
 
 @dataclass
@@ -211,7 +193,7 @@ class GraspController:
             if length < p.min_step:
                 continue
             result = world.probe(self.labels[i], -tangential[i] / norms[i] * length)
-            if result.outcome.name != "CONTACT":
+            if result.outcome is not ProbeOutcome.CONTACT:
                 self.trust *= p.shrink
                 if self.trust < p.min_step:
                     return self._finish(Status.FAILED, eps, 0.0, self.labels[i],
@@ -233,3 +215,8 @@ class GraspController:
     def _finish(self, status: Status, eps: float, eps_dot: float, finger=None, reason="") -> StepResult:
         self.status = status
         return StepResult(status, eps, eps_dot, finger, reason)
+
+
+def grasp_control_law(spec, params: ControllerParams | None = None) -> GraspController:
+    """The wrench residual's control law: pi_c for the fingers *spec* binds (its labels)."""
+    return GraspController(tuple(spec.labels), params if params is not None else ControllerParams())

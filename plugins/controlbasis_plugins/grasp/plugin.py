@@ -4,7 +4,11 @@ from __future__ import annotations
 
 from controlbasis import hookimpl
 from controlbasis.experiment import BenchmarkSpec
+from controlbasis.quality import GraspMetricSpec
 from controlbasis.resources import PotentialSpec
+
+from .controller import grasp_control_law
+from .metric import Mu0Parameters, build_mu0
 
 WRENCH_RESIDUAL = PotentialSpec(
     name="wrench_residual",
@@ -14,12 +18,19 @@ WRENCH_RESIDUAL = PotentialSpec(
     min_count=2,
     paired=True,
     description="squared wrench residual of unit inward contact forces (paper 4.1)",
+    control_law=grasp_control_law,
 )
 
 
 @hookimpl
 def cb_potentials():
     return [WRENCH_RESIDUAL]
+
+
+@hookimpl
+def cb_grasp_metrics():
+    return [GraspMetricSpec("mu0", build_mu0, Mu0Parameters,
+                            "least Coulomb friction admitting an internal force; score clip(1 - mu0, 0, 1)")]
 
 
 def _bench_mu0(**options):
