@@ -7,6 +7,7 @@ and third parties, through the ``controlbasis`` entry-point group) contribute th
 
 from __future__ import annotations
 
+from importlib.metadata import PackageNotFoundError, version
 from typing import TYPE_CHECKING, Any
 
 from .errors import (
@@ -24,7 +25,10 @@ from .errors import (
 )
 from .hookspecs import hookimpl
 
-__version__ = "0.1.0"
+try:
+    __version__ = version("controlbasis")  # one source: pyproject.toml, through the installed metadata
+except PackageNotFoundError:  # imported from a source tree that was never installed
+    __version__ = "0+unknown"
 
 if TYPE_CHECKING:
     from .kernel import Kernel, Session
