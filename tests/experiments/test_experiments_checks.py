@@ -65,9 +65,31 @@ def test_visual_families_and_magillas_controller_are_checked(tmp_path):
     ("checkpoint_every = 100", 'checkpoint_every = "100"', r"parameters: checkpoint_every: expected a number \(got '100'\)"),
     ("checkpoint_every = 100", "checkpoint_every = 100.5", r"checkpoint_every: expected an integer"),
     ("decide_on_pattern = false", "decide_on_pattern = 0", r"decide_on_pattern: expected true or false \(got 0\)"),
-    ("beta = 0.75", 'beta = "0.75"', r"parameters: beta: expected a number"),
+    ("beta = 0.75 }", 'beta = "0.75" }', r"parameters\.quality: beta: Input should be a valid number"),
 ])
 def test_parameter_tables_take_numbers_and_booleans_as_written(tmp_path, old, new, message):
     with pytest.raises(ScheduleError, match=message):
         check(tmp_path, "haptic_grasp", old, new)
-    check(tmp_path, "haptic_grasp", "beta = 0.75", "beta = 1")  # an integer is a float
+    check(tmp_path, "haptic_grasp", "beta = 0.75 }", "beta = 1 }")  # an integer is a float
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ('metric = "mu0"', 'metric = "mu1"', r"haptic_grasp\.toml: parameters\.quality\.metric: unknown grasp metric "
+                                         r"'mu1' \(did you mean 'mu0'\?\)"),
+    ("beta = 0.75 }", "beta = 1.5 }", r"parameters\.quality: beta: Input should be less than or equal to 1"),
+    ("beta = 0.75 }", "beta = 0.75, gamma = 1 }", r"parameters\.quality: gamma: unknown key \(got 1\)"),
+    ('quality = { metric = "mu0", beta = 0.75 }', "beta = 0.75",
+     r"beta: the metric's parameters moved to the quality table: write quality = \{ metric = \"mu0\", beta = 0.75 \}"),
+])
+def test_the_grasp_metric_and_its_parameters_are_checked_before_anything_runs(tmp_path, old, new, message):
+    with pytest.raises(ScheduleError, match=message):
+        check(tmp_path, "haptic_grasp", old, new)
+
+
+def test_each_quality_table_of_the_trajectory_is_checked(tmp_path):
+    text = (SCHEDULES / "haptic_then_visual.toml").read_text()
+    head, tail = text.rsplit('metric = "mu0"', 1)  # the visual table's
+    (tmp_path / "t.toml").write_text(head + 'metric = "mu1"' + tail)
+    schedule = load_schedule(tmp_path / "t.toml")
+    with pytest.raises(ScheduleError, match=r"parameters\.visual\.quality\.metric: unknown grasp metric 'mu1'"):
+        Kernel.for_schedule(schedule).check(schedule)

@@ -28,7 +28,7 @@ def test_native_summary_and_figures(reduce, tmp_path):
         for family, loose in summary["beta_study"]["0.0"]["per_controller"][controller].items():
             tight = summary["beta_study"]["0.75"]["per_controller"][controller][family]
             assert loose is None or loose >= tight
-    assert summary["beta"] == 0.75 and summary["seed"] == 0
+    assert summary["quality"] == {"metric": "mu0", "beta": 0.75} and summary["seed"] == 0
     for name in ("native_histogram.png", "phase_portraits_triangle.png"):
         assert (tmp_path / "a" / "figures" / name).read_bytes()[:4] == b"\x89PNG"
 

@@ -17,6 +17,7 @@ from controlbasis.errors import ModelError, ScheduleError, VisionError
 from controlbasis.experiment import ExperimentSpec
 from controlbasis_plugins.dart.camera import world_yaw_to_image_angle
 from controlbasis_plugins.experiments import visual, visual_data
+from controlbasis_plugins.experiments.common import QualityModel
 from controlbasis_plugins.experiments.trials import WorldConfig
 from controlbasis_plugins.experiments.visual_data import (
     CameraModel,
@@ -70,7 +71,7 @@ def run(path, out, **kwargs):
 def tiny_settings(cache_dir=None, seed=0, **data) -> DataSettings:
     model = DataModel(**({"objects": {"rectangular_prism": 2, "triangular_prism": 1}, "candidates": 4,
                           "cache_dir": cache_dir} | data))
-    return DataSettings(seed, model, CameraModel(), WorldConfig(), ControllerParams(), 0.75, 20)
+    return DataSettings(seed, model, CameraModel(), WorldConfig(), ControllerParams(), QualityModel(beta=0.75), 20)
 
 
 # --- data ---------------------------------------------------------------------------------------

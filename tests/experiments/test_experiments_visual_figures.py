@@ -7,6 +7,7 @@ import types
 import numpy as np
 from experiment_runs import reduced, run
 
+from controlbasis_plugins.experiments.common import QualityModel
 from controlbasis_plugins.experiments import figures, trajectory, visual
 from controlbasis_plugins.vision.vonmises import VonMisesMixture
 
@@ -138,7 +139,7 @@ def test_compound_histograms_name_the_conditions_and_the_trials(tmp_path, saved)
     results = [{"family": "cylinder", "recommended": k != 0,
                 **{c: {"score": 0.1 * k, "probes": k + 1} for c in trajectory.CONDITIONS}} for k in range(8)]
     context = types.SimpleNamespace(out=tmp_path, parameters=types.SimpleNamespace(
-        haptic=types.SimpleNamespace(beta=0.75)))
+        haptic=types.SimpleNamespace(quality=QualityModel(beta=0.75))))
     models = types.SimpleNamespace(counts=dict)
     trajectory.summarise(context, results, ("cylinder",), types.SimpleNamespace(entries=[]), models,
                          {"trial": 8}, [0], {})

@@ -5,10 +5,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from controlbasis import Kernel
 
 from ..grasp.controller import ControllerParams
-from ..grasp.mu0 import grasp_score
 from .trials import WorldConfig
 
 
@@ -29,6 +30,42 @@ class _Strict(BaseModel):
         if expected is int and isinstance(value, float):
             raise ValueError("expected an integer")
         return value
+
+
+class QualityModel(BaseModel):
+    """``[parameters.quality]``: the grasp metric that scores every terminal grasp, rewards
+    every learner and fills every summary (``metric``, a name some plugin contributes
+    through ``cb_grasp_metrics``), and that metric's own keys (``mu0``: ``beta``), which its
+    parameter model validates when the schedule is checked."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+
+    metric: str = "mu0"
+
+    def options(self) -> dict:
+        return dict(self.model_extra or {})
+
+    def build(self, kernel: Kernel | None = None, where: str = "parameters.quality"):
+        """The metric, built by the plugin that contributes it (this process's kernel by default)."""
+        return (kernel or Kernel.shared()).grasp_metric(self.metric, self.options(), where=f"{where}.metric")
+
+    def record(self) -> dict:
+        """The table as a summary records it."""
+        return {"metric": self.metric, **self.options()}
+
+
+class ScoredBy(_Strict):
+    """A parameter table with a ``quality`` table; refuses the former top-level ``beta``."""
+
+    quality: QualityModel = QualityModel(beta=0.75)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _beta_moved(cls, data):
+        if isinstance(data, dict) and "beta" in data:
+            raise ValueError(f"beta: the metric's parameters moved to the quality table: write "
+                             f"quality = {{ metric = \"mu0\", beta = {data['beta']!r} }}")
+        return data
 
 
 class ControlModel(_Strict):
@@ -62,6 +99,18 @@ def check_simulated_hand(kernel, schedule, parameters) -> None:
         kernel.world_spec(robot)
     except RobotError as exc:
         raise ScheduleError(f"{source_of(schedule)}: robot: {exc}") from None
+    for where, quality in qualities(parameters):
+        quality.build(kernel, where=f"{source_of(schedule)}: {where}")
+
+
+def qualities(model, where: str = "parameters"):
+    """Every ``quality`` table in a parameter model (the trajectory's haptic and visual
+    tables hold one each), with its key path."""
+    if isinstance(model, QualityModel):
+        yield where, model
+    elif isinstance(model, BaseModel):
+        for name in type(model).model_fields:
+            yield from qualities(getattr(model, name), f"{where}.{name}")
 
 
 class WorldModel(_Strict):
@@ -88,6 +137,3 @@ def stats(scores: Sequence[float], probes: Sequence[int]) -> dict:
         "median_probes": float(np.median(probes)),
     }
 
-
-#: A grasp's score, the paper's terminal reward ``clip(1 - mu0, 0, 1)`` (0 for ``inf``).
-score_of = grasp_score

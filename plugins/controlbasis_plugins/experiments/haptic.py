@@ -32,19 +32,18 @@ from controlbasis.schedule import source_of
 
 from ..haptic.context_graph import ContextGraph, draw_phase_portrait
 from ..haptic.models import ModelSet, build_models
-from .common import ControlModel, _Strict, check_simulated_hand, score_of, stats
+from .common import ControlModel, ScoredBy, check_simulated_hand, stats
 from .figures import learning_curves, policy_comparison, score_histograms
 from .policy import HapticPolicyRunner, stop_states_of
 from .progress import progress_bar
-from .trials import WorldConfig, begin_trial, run_to_convergence, setups, trial_rng, true_mu0
+from .trials import WorldConfig, begin_trial, run_to_convergence, setups, trial_rng, true_score
 
 CHECKPOINT_FORMAT = "controlbasis.haptic.checkpoint/1"
 
 
-class HapticParameters(_Strict):
+class HapticParameters(ScoredBy):
     """``[parameters]`` of ``experiment = "haptic_grasp"``."""
 
-    beta: float = Field(default=0.75, ge=0, le=1)
     control: ControlModel = ControlModel()
     delta: float = Field(default=0.5, gt=0, description="model redundancy threshold (normalised)")
     membership_threshold: float = Field(default=0.15, gt=0, le=1)
@@ -112,7 +111,8 @@ def _runner(schedule, world_config: WorldConfig, models: ModelSet, params: Hapti
             session.end_stage()
         _RUNNERS[key] = HapticPolicyRunner(
             world_config.world(), session, models, params.control.params(),
-            threshold=params.membership_threshold, floor=params.membership_floor, beta=params.beta,
+            threshold=params.membership_threshold, floor=params.membership_floor,
+            metric=params.quality.build(kernel),
             timeout=schedule.trials.timeout_probes, decide_on_pattern=params.decide_on_pattern,
             hazard=params.membership_hazard,
         )
@@ -125,12 +125,12 @@ def _runner(schedule, world_config: WorldConfig, models: ModelSet, params: Hapti
 def model_epoch(task: tuple) -> dict:
     """One model-building epoch: its observations, the probes it took and the score of the
     grasp it ended in (a map_tasks task)."""
-    world_config, setup, labels, control, timeout, beta = task
-    world = world_config.world()
+    world_config, setup, labels, control, timeout, quality = task
+    world, kernel = world_config.world(), world_config.kernel()
     begin_trial(world, setup)
-    run = run_to_convergence(world, labels, control, timeout, world_config.kernel())
+    run = run_to_convergence(world, labels, control, timeout, kernel)
     return {"observations": run.observations, "probes": run.probes, "status": run.status,
-            "score": score_of(true_mu0(world, labels, beta))}
+            "score": true_score(world, labels, quality.build(kernel))}
 
 
 def build_phase(context: RunContext, basis, families, world_config, params) -> ModelSet:
@@ -145,7 +145,7 @@ def build_phase(context: RunContext, basis, families, world_config, params) -> M
         for fi, family in enumerate(families):
             for s in setups(context.seed, f"models/{c.name}/{family}", schedule.trials.model_epochs, families, family):
                 tasks.append((world_config, s, c.labels, params.control.params(), schedule.trials.timeout_probes,
-                              params.beta))
+                              params.quality))
                 keys.append((c.name, family))
                 replay_order.append((s.index, fi, ci))
     with progress_bar(len(tasks), "model epochs", context.progress) as bar:
@@ -279,7 +279,7 @@ def evaluation_trial(task: tuple) -> dict:
     for name, labels in runner.labels.items():
         begin_trial(world, setup)
         run = run_to_convergence(world, labels, params.control.params(), schedule.trials.timeout_probes, runner.kernel)
-        out["alone"][name] = {"score": score_of(true_mu0(world, labels, params.beta)), "probes": run.probes}
+        out["alone"][name] = {"score": true_score(world, labels, runner.metric), "probes": run.probes}
     learned = runner.episode(setup, QLearner.from_json(learner_json))
     out["learned"] = {"score": learned.score, "probes": learned.probes, "controllers": learned.controllers}
     fixed = runner.fixed_order(setup, list(order), params.pass_score)
@@ -391,7 +391,7 @@ def summarise(context, basis, families, models: ModelSet, training: dict, result
         + r.get("fixed_order_haptic", {}).get("probes", 0) for r in results
     ) + (read_json(stop_run)["probes"] if haptic and stop_run.exists() else 0)
     return {
-        "beta": params.beta,
+        "quality": params.quality.record(),
         "models": models.counts(),
         "training": {
             "trials": len(curve),

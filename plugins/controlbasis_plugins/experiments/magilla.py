@@ -28,10 +28,10 @@ from controlbasis.control import Status
 from controlbasis.errors import ScheduleError
 from controlbasis.experiment import ExperimentSpec, RunContext
 
-from .common import ControlModel, WorldModel, _Strict, score_of, stats
+from .common import ControlModel, ScoredBy, WorldModel, stats
 from .figures import new_figure, save
 from .haptic import HapticParameters
-from .trials import switch_fingers, trial_rng, true_mu0
+from .trials import switch_fingers, trial_rng, true_score
 
 
 def _learned_policy(params, hand, session, timeout):
@@ -50,16 +50,16 @@ def _learned_policy(params, hand, session, timeout):
                                  where=str(folder / "checkpoint.json"))
     p = params.policy
     runner = HapticPolicyRunner(hand, session, models, p.control.params(), threshold=p.membership_threshold,
-                                floor=p.membership_floor, beta=params.beta, timeout=timeout,
+                                floor=p.membership_floor,
+                                metric=params.quality.build(Kernel.shared(session.schedule.plugins)), timeout=timeout,
                                 decide_on_pattern=p.decide_on_pattern,
                                 hazard=p.membership_hazard)
     return runner, q_table
 
 
-class MagillaParameters(_Strict):
+class MagillaParameters(ScoredBy):
     """``[parameters]`` of ``experiment = "magilla_reach_grasp"``."""
 
-    beta: float = Field(default=0.75, ge=0, le=1)
     control: ControlModel = ControlModel()
     grasp_controller: str = "grasp(T,1,2)"
     policy_run: str | None = Field(default=None, description=(
@@ -260,7 +260,8 @@ def _grasp_natively(hand, session, grasp, params: MagillaParameters, timeout: in
         session.converged(grasp.name)
     elif status is Status.FAILED:
         session.failed(grasp.name)
-    return {"score": score_of(true_mu0(hand, grasp.labels, params.beta)), "probes": hand.probes,
+    metric = params.quality.build(Kernel.shared(session.schedule.plugins))
+    return {"score": true_score(hand, grasp.labels, metric), "probes": hand.probes,
             "grasp_status": status.value if status is not Status.RUNNING else "timeout"}
 
 

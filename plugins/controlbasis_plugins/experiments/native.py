@@ -14,34 +14,37 @@ from pydantic import Field
 
 from controlbasis.experiment import RunContext
 
-from .common import ControlModel, _Strict, score_of, stats
+from .common import ControlModel, ScoredBy, stats
 from .figures import phase_portraits, score_histograms
 from .progress import progress_bar
-from .trials import TrialSetup, WorldConfig, begin_trial, run_to_convergence, setups, trial_rng, true_mu0
+from .trials import TrialSetup, WorldConfig, begin_trial, run_to_convergence, setups, trial_rng, true_value
 
 
-class NativeParameters(_Strict):
-    """``[parameters]`` of ``experiment = "native"``."""
+class NativeParameters(ScoredBy):
+    """``[parameters]`` of ``experiment = "native"``. ``beta_study``: the terminal grasps
+    are also scored with ``mu0`` at each of these load-sharing floors."""
 
-    beta: float = Field(default=0.75, ge=0, le=1)
     beta_study: tuple[float, ...] = (0.0, 0.5, 0.75)
     control: ControlModel = ControlModel()
     portrait_trials: int = Field(default=4, ge=0)
 
 
 def native_trial(task: tuple) -> dict:
-    """Run every controller on one setup; returns per-controller status, probes, mu0s."""
-    world_config, setup, controllers, control, timeout, betas = task
-    world = world_config.world()
+    """Run every controller on one setup; returns per-controller status, probes, the
+    metric's score and ``mu0`` at each ``beta`` of the study."""
+    world_config, setup, controllers, control, timeout, quality, betas = task
+    world, kernel = world_config.world(), world_config.kernel()
+    metric = quality.build(kernel)
+    study = {str(b): kernel.grasp_metric("mu0", {"beta": b}) for b in betas}
     out = {"family": setup.family, "controllers": {}}
-    kernel = world_config.kernel()
     for name, labels in controllers:
         begin_trial(world, setup)
         run = run_to_convergence(world, labels, control, timeout, kernel)
         out["controllers"][name] = {
             "status": run.status,
             "probes": run.probes,
-            "mu0": {str(b): true_mu0(world, labels, b) for b in betas},
+            "score": metric.score(true_value(world, labels, metric)),
+            "mu0": {b: true_value(world, labels, m) for b, m in study.items()},
             "observations": run.observations,
         }
     return out
@@ -50,7 +53,8 @@ def native_trial(task: tuple) -> dict:
 def run_trials(context: RunContext, world_config: WorldConfig, trial_setups: list[TrialSetup],
                controllers, control, betas):
     timeout = context.schedule.trials.timeout_probes
-    tasks = [(world_config, s, controllers, control, timeout, betas) for s in trial_setups]
+    quality = context.parameters.quality
+    tasks = [(world_config, s, controllers, control, timeout, quality, betas) for s in trial_setups]
     with progress_bar(len(tasks), "native trials", context.progress) as bar:
         return context.map(native_trial, tasks, "native_trials", on_result=lambda i, r: bar.update())
 
@@ -62,7 +66,7 @@ def run(context: RunContext) -> dict:
     controllers = [(c.name, c.labels) for c in basis]
     world_config = context.world.config(schedule.robot, schedule.plugins)
     families = tuple(schedule.objects) or ("cylinder", "rectangular_prism", "triangular_prism")
-    betas = tuple(sorted(set(params.beta_study) | {params.beta}))
+    betas = tuple(sorted(set(params.beta_study)))
     trial_setups = setups(context.seed, "native", schedule.trials.evaluation, families)
     results = run_trials(context, world_config, trial_setups, controllers, params.control.params(), betas)
     return summarise(context, results, controllers, families, params, betas)
@@ -70,20 +74,23 @@ def run(context: RunContext) -> dict:
 
 def summarise(context, results, controllers, families, params, betas) -> dict:
     names = [n for n, _ in controllers]
-    beta = str(params.beta)
     choice = [names[int(trial_rng(context.seed, "native/choice", i).integers(len(names)))] for i in range(len(results))]
+    mu0_score = context.kernel.grasp_metric("mu0").score
 
-    def chosen(filter_family=None, b=beta):
+    def score(row, b):  # the schedule's metric, or mu0 at the study's beta b
+        return row["score"] if b is None else mu0_score(row["mu0"][b])
+
+    def chosen(filter_family=None, b=None):
         rows = [(r["controllers"][c], r["family"]) for r, c in zip(results, choice)]
         rows = [row for row, fam in rows if filter_family in (None, fam)]
-        return [score_of(row["mu0"][b]) for row in rows], [row["probes"] for row in rows]
+        return [score(row, b) for row in rows], [row["probes"] for row in rows]
 
-    def alone(name, filter_family=None, b=beta):
+    def alone(name, filter_family=None, b=None):
         rows = [r["controllers"][name] for r in results if filter_family in (None, r["family"])]
-        return [score_of(row["mu0"][b]) for row in rows], [row["probes"] for row in rows]
+        return [score(row, b) for row in rows], [row["probes"] for row in rows]
 
     summary = {
-        "beta": params.beta,
+        "quality": params.quality.record(),
         "evaluation": {"native": stats(*chosen())},
         "per_object": {f: {"native": stats(*chosen(f))} for f in families},
         "per_controller": {
@@ -107,7 +114,7 @@ def summarise(context, results, controllers, families, params, betas) -> dict:
     }
     figures = context.out / "figures"
     score_histograms(figures / "native_histogram.png", {"native (random controller)": chosen()[0]},
-                     f"Native controllers, beta = {params.beta}")
+                     f"Native controllers, scored by {_described(params.quality)}")
     score_histograms(figures / "native_per_controller.png", {n: alone(n)[0] for n in names}, "Each controller alone")
     triangles = [r for r in results if r["family"] == "triangular_prism"][: params.portrait_trials]
     phase_portraits(figures / "phase_portraits_triangle.png",
@@ -119,3 +126,8 @@ def summarise(context, results, controllers, families, params, betas) -> dict:
     return summary
 
 
+
+
+def _described(quality) -> str:
+    options = ", ".join(f"{k} = {v}" for k, v in quality.options().items())
+    return quality.metric + (f" ({options})" if options else "")

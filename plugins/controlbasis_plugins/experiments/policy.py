@@ -5,7 +5,7 @@ its dynamic models (indices into that controller's models, sorted), and whether 
 ``running``, ``converged`` or ``failed``; the first state is ``("start",)``. A decision
 point comes whenever ``q`` changes (new information) or the controller stops. The actions
 there: keep the running controller, switch to any controller the DEDS supervisor enables,
-or ``terminate``. The only reward is terminal: ``1 - mu0`` (clipped to [0, 1]) of the final
+or ``terminate``. The only reward is terminal: the schedule's grasp score (``mu0``: ``1 - mu0``, clipped to [0, 1]) of the final
 configuration's true contacts, on termination or when the probe budget runs out.
 """
 
@@ -22,8 +22,7 @@ from controlbasis.learning.qlearning import QLearner, canonical_key
 from ..grasp.controller import ControllerParams
 from ..haptic.membership import MembershipEstimator
 from ..haptic.models import ModelSet
-from .common import score_of
-from .trials import TrialSetup, begin_trial, sensed_mu0, switch_fingers, true_mu0
+from .trials import TrialSetup, begin_trial, sensed_score, switch_fingers, true_score
 
 TERMINATE = "terminate"
 START = ("start",)
@@ -65,14 +64,14 @@ class HapticPolicyRunner:
     """Runs episodes in one world with one supervised session and one model set."""
 
     def __init__(self, world, session: Session, models: ModelSet, control: ControllerParams, *,
-                 threshold: float, floor: float, beta: float, timeout: int, decide_on_pattern: bool = True,
+                 threshold: float, floor: float, metric, timeout: int, decide_on_pattern: bool = True,
                  hazard: float = 0.0):
         """*session*'s basis may hold other controllers (a reach, say); the policy chooses
         among the controllers *models* describe."""
         self.world, self.session, self.control = world, session, control
         self.kernel = Kernel.shared(session.schedule.plugins)  # the control laws of the basis
         self.decide_on_pattern = decide_on_pattern
-        self.beta, self.timeout = beta, timeout
+        self.metric, self.timeout = metric, timeout  # the grasp metric: terminal scores and rewards
         self.labels = {c.name: c.labels for c in session.basis if c.name in models.controllers}
         # A controller none of whose epochs gave a model has no haptic state: it runs natively.
         self.estimators = {
@@ -194,7 +193,7 @@ class HapticPolicyRunner:
 
     def score(self, controller: str) -> float:
         """The terminal reward: the score of *controller*'s fingers' true contacts now."""
-        return score_of(true_mu0(self.world, self.labels[controller], self.beta))
+        return true_score(self.world, self.labels[controller], self.metric)
 
     def _final_pattern(self, controller: str, observations) -> frozenset[int]:
         """The membership pattern after *observations*, as :meth:`episode` tracks it."""
@@ -240,7 +239,7 @@ class HapticPolicyRunner:
                 elif status is Status.FAILED:
                     session.failed(name)
             if not haptic:
-                if placed and score_of(sensed_mu0(world, self.labels[name], self.beta)) > pass_score:
+                if placed and sensed_score(world, self.labels[name], self.metric) > pass_score:
                     break
                 continue
             state = canonical_key(haptic_state(name, self._final_pattern(name, observations), status.value))

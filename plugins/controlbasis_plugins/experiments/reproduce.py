@@ -239,7 +239,7 @@ def _native_rows(native: dict | None) -> list[str]:
         "| three-fingered native: rectangles vs triangles (above 0.7) | poorly vs well | "
         f"{_pct(_get(three, 'rectangular_prism', 'frac_above_0_7'))} vs "
         f"{_pct(_get(three, 'triangular_prism', 'frac_above_0_7'))} |",
-        f"| native controllers in the native experiment (its own setups), beta = {native['beta']} | 56% | "
+        f"| native controllers in the native experiment (its own setups), {_scored_by(native['quality'])} | 56% | "
         f"{_of(native['evaluation']['native'])} |",
     ]
 
@@ -377,3 +377,11 @@ def add_command(subparsers) -> None:
     p.add_argument("--resume", action="store_true", help="reuse the parts already finished in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=command)
+
+
+def _scored_by(quality: dict) -> str:
+    """``beta = 0.75`` for mu0 (the report's wording since it began), else the metric and its keys."""
+    options = {k: v for k, v in quality.items() if k != "metric"}
+    if quality.get("metric") == "mu0" and set(options) == {"beta"}:
+        return f"beta = {options['beta']}"
+    return ", ".join([str(quality.get("metric"))] + [f"{k} = {v}" for k, v in options.items()])

@@ -36,11 +36,11 @@ from controlbasis.artifacts import write_bytes, write_json
 from controlbasis.errors import SupervisorError
 from controlbasis.experiment import RunContext
 
-from .common import _Strict, score_of, stats
+from .common import _Strict, stats
 from .figures import score_histograms
 from .haptic import HapticParameters, _models_cached, _runner, build_phase, train_phase
 from .progress import progress_bar
-from .trials import begin_trial, run_to_convergence, setups, trial_rng, true_mu0
+from .trials import begin_trial, run_to_convergence, setups, trial_rng, true_score
 from .visual import VisualParameters, grasp_stats, load_learner, recommend_grasp, train_learner
 from .visual_data import GRASP_CONTROLLERS, DataSettings, build_data, object_image
 
@@ -130,14 +130,14 @@ def compound_trial(task: tuple) -> dict:
     native = names[int(trial_rng(seed, "compound/native-choice", setup.index).integers(len(names)))]
     begin_trial(world, setup)
     run = run_to_convergence(world, runner.labels[native], control, timeout, runner.kernel)
-    out["native"] = {"score": score_of(true_mu0(world, runner.labels[native], haptic.beta)), "probes": run.probes}
+    out["native"] = {"score": true_score(world, runner.labels[native], runner.metric), "probes": run.probes}
     episode = runner.episode(setup, q)
     out["learned"] = {"score": episode.score, "probes": episode.probes}
     labels, yaw = (("T", "1"), setup.theta_h) if recommended is None else (recommended[0], recommended[1])
     begin_trial(world, setup)
     world.reset(world.object, yaw)
     run = run_to_convergence(world, labels, control, timeout, runner.kernel)
-    out["visual"] = {"score": score_of(true_mu0(world, labels, haptic.beta)), "probes": run.probes}
+    out["visual"] = {"score": true_score(world, labels, runner.metric), "probes": run.probes}
     if recommended is None:
         out["compound"] = dict(out["learned"])
     else:
@@ -182,10 +182,11 @@ def run(context: RunContext) -> dict:
                + ("" if "stopped_at" in training else " (trial limit)"))
 
     # 3. visual: features learned from haptic utility.
-    stages.require("visual_features", tuple("grasp(" + ",".join(v) + ")" for v in GRASP_CONTROLLERS.values()))
+    basis = context.kernel.basis(schedule.robot)
+    stages.require("visual_features", tuple(basis.with_labels(v).name for v in GRASP_CONTROLLERS.values()))
     vis = params.visual
     started = time.perf_counter()
-    settings = DataSettings(context.seed, vis.data, vis.camera, world_config, vis.control.params(), vis.beta,
+    settings = DataSettings(context.seed, vis.data, vis.camera, world_config, vis.control.params(), vis.quality,
                             schedule.trials.timeout_probes)
     data, _ = build_data(settings, workers=context.workers, progress=context.progress)
     learner_path = context.out / "visual_learner.json"
@@ -225,7 +226,7 @@ def summarise(context, results, families, stages, models, training, wrong, timin
         f"(vision recommended a grasp in {sum(r['recommended'] for r in results)} of them; without one, "
         "vision-primed native runs grasp(T,1) and the primed policy runs blind)")
     return {
-        "beta": context.parameters.haptic.beta,
+        "quality": context.parameters.haptic.quality.record(),
         "stages": stages.entries,
         "models": models.counts(),
         "training": {"trials": training["trial"], "stopped_early": "stopped_at" in training},

@@ -16,10 +16,7 @@ import numpy as np
 
 from controlbasis import Kernel
 from controlbasis.control import Status
-from controlbasis.errors import DegenerateGraspError
 from controlbasis.resources import ControllerSpec
-
-from ..grasp.mu0 import DEFAULT_BETA, mu0
 
 _WORLDS: dict[tuple, object] = {}
 
@@ -92,30 +89,26 @@ def begin_trial(world, setup: TrialSetup) -> np.random.Generator:
     return rng
 
 
-def true_mu0(world, fingers, beta: float = DEFAULT_BETA) -> float:
-    """mu0 of the engaged *fingers*' true contacts (inf with fewer than two)."""
+def true_value(world, fingers, metric) -> float:
+    """*metric*'s value of the engaged *fingers*' true contacts (``metric.worst`` with fewer than two)."""
     contacts = world.contacts_world()
     engaged = [f for f in fingers if f in contacts]
     if len(engaged) < 2:
-        return math.inf
-    points = np.array([contacts[f][0] for f in engaged])
-    normals = np.array([contacts[f][1] for f in engaged])
-    try:
-        return mu0(points, normals, beta=beta)
-    except DegenerateGraspError:
-        return math.inf  # coincident contacts carry no internal force
+        return metric.worst
+    return metric.value(np.array([contacts[f][0] for f in engaged]), np.array([contacts[f][1] for f in engaged]))
 
 
-def sensed_mu0(world, fingers, beta: float = DEFAULT_BETA) -> float:
-    """mu0 of the engaged *fingers*' sensed contacts, as a controller may compute it."""
-    readings = [world.read(f) for f in fingers]
-    readings = [r for r in readings if r.in_contact]
+def true_score(world, fingers, metric) -> float:
+    """The score in [0, 1] of the grasp *fingers* hold, on the true contacts: the terminal reward."""
+    return metric.score(true_value(world, fingers, metric))
+
+
+def sensed_score(world, fingers, metric) -> float:
+    """The score of the engaged *fingers*' sensed contacts, as a controller may compute it."""
+    readings = [r for r in (world.read(f) for f in fingers) if r.in_contact]
     if len(readings) < 2:
-        return math.inf
-    try:
-        return mu0(np.array([r.position for r in readings]), np.array([r.normal for r in readings]), beta=beta)
-    except DegenerateGraspError:
-        return math.inf
+        return metric.score(metric.worst)
+    return metric.score(metric.value(np.array([r.position for r in readings]), np.array([r.normal for r in readings])))
 
 
 def switch_fingers(world, labels: tuple[str, ...]) -> bool:

@@ -47,10 +47,10 @@ from controlbasis.experiment import RunContext
 from controlbasis.parallel import map_tasks
 from controlbasis.schedule import source_of
 
-from .common import ControlModel, _Strict, check_simulated_hand, score_of, stats
+from .common import ControlModel, ScoredBy, _Strict, check_simulated_hand, stats
 from .figures import new_figure, save
 from .progress import progress_bar
-from .trials import TrialSetup, begin_trial, run_to_convergence, setups, trial_rng, true_mu0
+from .trials import TrialSetup, begin_trial, run_to_convergence, setups, trial_rng, true_score
 from .visual_data import (
     GRASP_CONTROLLERS,
     CameraModel,
@@ -97,10 +97,9 @@ class LearnerModel(_Strict):
         return LearnerParams(**self.model_dump())
 
 
-class VisualParameters(_Strict):
+class VisualParameters(ScoredBy):
     """``[parameters]`` of ``experiment = "visual_context"``."""
 
-    beta: float = Field(default=0.75, ge=0, le=1)
     control: ControlModel = ControlModel()
     camera: CameraModel = CameraModel()
     data: DataModel = DataModel()
@@ -189,14 +188,15 @@ def recommend_grasp(learner, image: np.ndarray, camera) -> tuple[tuple[str, ...]
 
 def grasp_trial(task: tuple) -> dict:
     """Run each ``(condition, finger labels, hand yaw)`` on one setup's object (a map_tasks task)."""
-    world_config, setup, obj, conditions, control, timeout, beta = task
+    world_config, setup, obj, conditions, control, timeout, quality = task
     world = world_config.world()
+    metric = quality.build(world_config.kernel())
     out = {}
     for name, labels, yaw in conditions:
         begin_trial(world, setup)  # the same tactile noise stream for every condition
         world.reset(obj, yaw)
         run = run_to_convergence(world, labels, control, timeout, world_config.kernel())
-        out[name] = {"score": score_of(true_mu0(world, labels, beta)), "probes": run.probes,
+        out[name] = {"score": true_score(world, labels, metric), "probes": run.probes,
                      "controller": run.controller, "status": run.status}
     return out
 
@@ -249,7 +249,7 @@ def run(context: RunContext) -> dict:
     timing: dict[str, float | bool] = {}
 
     started = time.perf_counter()
-    settings = DataSettings(context.seed, params.data, params.camera, world_config, control, params.beta, timeout)
+    settings = DataSettings(context.seed, params.data, params.camera, world_config, control, params.quality, timeout)
     data, timing["data_cached"] = build_data(settings, workers=context.workers, progress=context.progress)
     timing["data_s"] = time.perf_counter() - started
 
@@ -289,7 +289,7 @@ def run(context: RunContext) -> dict:
                       ("visual", *visual)]
         if oracle is not None:
             conditions.append(("oracle", tuple(oracle[0]), oracle[1]))
-        tasks.append((world_config, setup, obj, conditions, control, timeout, params.beta))
+        tasks.append((world_config, setup, obj, conditions, control, timeout, params.quality))
     with progress_bar(len(tasks), "visual grasping", context.progress) as bar:
         results = context.map(grasp_trial, tasks, "grasping", on_result=lambda i, r: bar.update())
     timing["grasping_s"] = time.perf_counter() - started
@@ -333,7 +333,7 @@ def summarise(context, data, cv, trained, learner, trial_setups, recommendations
 
     labels = data.labels
     return {
-        "beta": params.beta,
+        "quality": params.quality.record(),
         "data": {
             "n_objects": len(labels),
             "per_family": {f: sum(lab["family"] == f for lab in labels) for f in dict.fromkeys(data.families())},

@@ -62,9 +62,9 @@ from controlbasis.parallel import ExecutorConfig, resumable_map
 
 from ..grasp.controller import ALGORITHM as CONTROLLER_ALGORITHM
 from ..grasp.controller import ControllerParams
-from .common import _Strict, score_of
+from .common import QualityModel, _Strict
 from .progress import progress_bar
-from .trials import WorldConfig, run_to_convergence, trial_rng, true_mu0
+from .trials import WorldConfig, run_to_convergence, trial_rng, true_score
 
 #: Bump when the labelling procedure changes: old caches then no longer match.
 DATA_VERSION = "controlbasis.visual_data/2"  # /2: three-contact mu0 of one grasp from mu0_single (to 1e-15)
@@ -129,7 +129,7 @@ class DataSettings:
     camera: CameraModel
     world: WorldConfig
     control: ControllerParams
-    beta: float
+    quality: QualityModel
     timeout_probes: int
 
     def key(self) -> str:
@@ -150,9 +150,16 @@ class DataSettings:
                       "normal_noise": self.world.normal_noise, "robot_files": _robot_digest(self.world.robot)},
             "control": {k: float(v) for k, v in vars(self.control).items()},
             "controller_algorithm": CONTROLLER_ALGORITHM,
-            "beta": float(self.beta),
+            **self._scoring(),
             "timeout_probes": int(self.timeout_probes),
         }
+
+    def _scoring(self) -> dict[str, Any]:
+        # mu0 with only a beta keeps the key data sets had before metrics were selectable.
+        options = self.quality.options()
+        if self.quality.metric == "mu0" and set(options) <= {"beta"}:
+            return {"beta": float(options.get("beta", 0.75))}
+        return {"quality": self.quality.record()}
 
     def cache_folder(self) -> Path:
         root = self.data.cache_dir or os.environ.get("CONTROLBASIS_CACHE") or "~/.cache/controlbasis/visual"
@@ -261,6 +268,7 @@ def grasp_candidates(settings: DataSettings, obj, phase: str, index: int) -> dic
     utility, and the type of larger utility (module docstring)."""
     data = settings.data
     world = settings.world.world()
+    metric = settings.quality.build(settings.world.kernel())
     yaws = candidate_yaws(data.candidates)
     scores = np.zeros((len(GRASP_CONTROLLERS), len(yaws)))
     probes = np.zeros((len(GRASP_CONTROLLERS), len(yaws)), dtype=np.int64)
@@ -269,7 +277,7 @@ def grasp_candidates(settings: DataSettings, obj, phase: str, index: int) -> dic
             world.reseed(trial_rng(settings.seed, f"{phase}/{grasp_type}/{index}", c))
             world.reset(obj, float(yaw))
             run = run_to_convergence(world, labels, settings.control, settings.timeout_probes, settings.world.kernel())
-            scores[t, c] = score_of(true_mu0(world, labels, settings.beta))
+            scores[t, c] = true_score(world, labels, metric)
             probes[t, c] = run.probes
     best = {
         grasp_type: best_orientation(
