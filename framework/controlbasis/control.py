@@ -14,10 +14,7 @@ from __future__ import annotations
 import enum
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
-
-if TYPE_CHECKING:
-    from .resources import ControllerSpec
+from typing import Any, Protocol, runtime_checkable
 
 
 class Status(enum.Enum):
@@ -57,6 +54,8 @@ class Controller(Protocol):
     def step(self, world: Any) -> StepResult: ...
 
 
-ControlLaw = Callable[["ControllerSpec", Any], Controller]
-"""``control_law(spec, params)``: the runnable controller of *spec* with tuning *params*
-(``None``: the law's defaults). Must be picklable (a module-level class or function)."""
+ControlLaw = Callable[[Any, Any], Controller]
+"""``control_law(spec, params)``: the runnable controller of *spec* (a composed
+``resources.ControllerSpec``: its labels, sensors and effectors) with tuning *params*
+(``None``: the law's defaults). Must be picklable (a module-level class or function).
+Typed loosely here so that this module needs nothing of :mod:`.resources`."""
