@@ -22,7 +22,7 @@ from pydantic import (
     model_validator,
 )
 
-from .errors import ScheduleError, did_you_mean
+from .errors import ScheduleError, did_you_mean, unknown_name
 from .robot import absolute, is_robot_path
 from .validation import LocatedValueError, read_toml, validate
 
@@ -206,13 +206,26 @@ class Schedule(_Strict):
 
 def schedule_path(text: str | Path) -> Path:
     """*text* as a schedule file: a path, or the name of one under ``schedules/``
-    (``"native"`` is ``schedules/native.toml``) when no such file exists here."""
+    (``"native"`` is ``schedules/native.toml``) when no such file exists here; an unknown
+    name is a :class:`ScheduleError` with a did-you-mean."""
     from .paths import schedules_dir
 
     path = Path(text)
     if path.exists() or path.suffix == ".toml" or len(path.parts) > 1:
         return path
-    return schedules_dir() / f"{text}.toml"
+    bundled = schedules_dir() / f"{text}.toml"
+    if not bundled.is_file():
+        raise ScheduleError(f"{unknown_name('schedule', str(text), bundled_schedules())} "
+                            f"(nor is {str(text)!r} a file)")
+    return bundled
+
+
+def bundled_schedules() -> list[str]:
+    """The names of the schedules under ``schedules/`` (``"native"`` for ``native.toml``)."""
+    from .paths import schedules_dir
+
+    folder = schedules_dir()
+    return sorted(p.stem for p in folder.glob("*.toml")) if folder.is_dir() else []
 
 
 def load_schedule(path: str | Path) -> Schedule:

@@ -1,0 +1,44 @@
+"""Command-line conventions (#29, part 5): did-you-mean on schedule names, ``schedules``,
+``--workers`` defaulting to the available CPUs, ``-v/--verbose`` and ``check --json``."""
+
+import pytest
+
+from controlbasis.cli import main
+from controlbasis.errors import ScheduleError
+from controlbasis.schedule import bundled_schedules, load_schedule
+
+
+def error_line(capsys) -> str:
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err, err  # one line, no traceback
+    return err
+
+
+@pytest.mark.parametrize("argv", [
+    ["check", "nativ"],
+    ["supervisor", "nativ"],
+    ["run", "nativ", "--out", "never-written"],
+    ["sweep", "nativ", "--seeds", "0", "--out", "never-written"],
+])
+def test_a_misspelt_schedule_name_exits_2_with_a_did_you_mean(argv, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = error_line(capsys)
+    assert "unknown schedule 'nativ'" in err
+    assert "(did you mean 'native'?)" in err
+    assert not (tmp_path / "never-written").exists()
+
+
+def test_an_unknown_schedule_name_lists_the_bundled_ones(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ScheduleError, match=r"unknown schedule 'zzzz'; known: .*'native'") as info:
+        load_schedule("zzzz")
+    assert "did you mean" not in str(info.value)
+    assert "native" in bundled_schedules() and "haptic_grasp" in bundled_schedules()
+
+
+def test_paths_still_say_the_file_is_missing(tmp_path):
+    with pytest.raises(ScheduleError, match="cannot read file"):
+        load_schedule(tmp_path / "nativ.toml")
+    with pytest.raises(ScheduleError, match="cannot read file"):
+        load_schedule(str(tmp_path / "sub" / "nativ"))
