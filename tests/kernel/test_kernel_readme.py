@@ -1,7 +1,6 @@
 """The README's examples work as printed (plugin, entry point, schedule); its links resolve."""
 
 import importlib
-import json
 import os
 import re
 import subprocess
@@ -9,6 +8,7 @@ import sys
 from pathlib import Path
 
 from controlbasis import check_plugin
+from controlbasis.checks import check_controller
 from controlbasis.kernel import Kernel
 from controlbasis.schedule import load_schedule
 
@@ -27,7 +27,39 @@ def test_the_readme_plugin_is_about_thirty_lines_and_checks_clean(tmp_path, monk
     module = importlib.import_module("suction_plugin")
     assert check_plugin(module) == []
     kernel = Kernel([module], entry_points=False)
-    assert "seal" in kernel.benchmarks and "vacuum" in kernel.resource_types
+    assert "vacuum" in kernel.resource_types
+
+
+class _CupDriver:
+    """A cup over a surface 4 mm below: the vacuum builds over the last 2 mm."""
+
+    def __init__(self):
+        self.height = {}
+
+    def read(self, label):  # Pa below ambient: none until 2 mm down, the full seal at 4 mm
+        return 20_000.0 * min(1.0, max(0.0, (self.height.get(label, 0.0) - 0.002) / 0.002))
+
+    def lower(self, label, metres):
+        self.height[label] = self.height.get(label, 0.0) + metres
+
+
+def test_the_readme_plugin_carries_a_control_law_that_runs(tmp_path, monkeypatch):
+    source = next(b for b in blocks("python") if "@hookimpl" in b)
+    (tmp_path / "suction_plugin.py").write_text(source)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    kernel = Kernel([importlib.import_module("suction_plugin")], entry_points=False)
+    robot = tmp_path / "cuphand"
+    robot.mkdir()
+    (robot / "robot.toml").write_text(next(b for b in blocks("toml") if "cuphand/robot.toml" in b))
+    spec = kernel.basis(str(robot))["seal(C1)"]
+    driver = _CupDriver()
+    check_controller(lambda: kernel.controller(spec), driver, lambda: driver.height.clear(), budget=20)
+    seal = kernel.controller(spec)
+    seal.begin()
+    driver.height.clear()
+    steps = [seal.step(driver) for _ in range(5)]
+    assert [s.status.value for s in steps] == ["running"] * 4 + ["converged"]
+    assert seal.observations[-1][0] > 0.0 == steps[-1].eps
 
 
 def test_the_readme_plugin_section_runs_as_written(tmp_path):
@@ -49,7 +81,6 @@ def test_the_readme_plugin_section_runs_as_written(tmp_path):
 
     basis = cli("-p", "suction_plugin", "basis", "./cuphand")
     assert "seal(C1)" in basis and "seal(C2)" in basis and "converged:seal(C2) (u)" in basis
-    assert json.loads(cli("-p", "suction_plugin", "bench", "seal")) == {"seals_per_s": 1200.0}
     assert "robot 'cuphand', 2 controllers" in cli("check", "suction.toml")
     assert "suction_plugin: Suction: a vacuum cup at the palm" in cli("-p", "suction_plugin", "plugins")
 
