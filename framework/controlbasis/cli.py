@@ -89,6 +89,43 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _first_comment(path: Path) -> str:
+    """The text of the first comment line of a file, or ``""``."""
+    for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
+        if line.lstrip().startswith("#"):
+            return line.lstrip().lstrip("#").strip()
+    return ""
+
+
+def bundled_schedule_rows() -> list[dict]:
+    """The bundled schedules (``schedules/*.toml``): the name to pass to ``run``/``check``,
+    the experiment kind, a one-line description (the ``description`` key, else the file's
+    first comment line) and the file."""
+    from .paths import schedules_dir
+    from .schedule import bundled_schedules, load_schedule
+
+    rows = []
+    for name in bundled_schedules():
+        path = schedules_dir() / f"{name}.toml"
+        schedule = load_schedule(path)
+        description = " ".join((schedule.description or _first_comment(path)).split())
+        rows.append({"name": name, "experiment": schedule.experiment, "description": description,
+                     "path": str(path)})
+    return rows
+
+
+def cmd_schedules(args: argparse.Namespace) -> int:
+    rows = bundled_schedule_rows()
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    name_width = max((len(r["name"]) for r in rows), default=0)
+    kind_width = max((len(r["experiment"] or "-") for r in rows), default=0)
+    for r in rows:
+        print(f"{r['name']:<{name_width}}  {r['experiment'] or '-':<{kind_width}}  {r['description']}".rstrip())
+    return 0
+
+
 def cmd_supervisor(args: argparse.Namespace) -> int:
     from .deds import to_dot, to_gen, to_json
     from .supervision import stage_automaton
@@ -179,6 +216,10 @@ def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="validate a schedule and synthesise its supervisor")
     p.add_argument("schedule", help="schedule file (or a name under schedules/)")
     p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("schedules", help="list the bundled schedules: name, experiment kind, description")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=cmd_schedules)
 
     p = sub.add_parser("supervisor", help="print the synthesised supervisor of a schedule")
     p.add_argument("schedule", help="schedule file (or a name under schedules/)")

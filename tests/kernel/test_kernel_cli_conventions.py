@@ -1,6 +1,8 @@
 """Command-line conventions (#29, part 5): did-you-mean on schedule names, ``schedules``,
 ``--workers`` defaulting to the available CPUs, ``-v/--verbose`` and ``check --json``."""
 
+import json
+
 import pytest
 
 from controlbasis.cli import main
@@ -42,3 +44,33 @@ def test_paths_still_say_the_file_is_missing(tmp_path):
         load_schedule(tmp_path / "nativ.toml")
     with pytest.raises(ScheduleError, match="cannot read file"):
         load_schedule(str(tmp_path / "sub" / "nativ"))
+
+
+def test_schedules_lists_every_bundled_schedule_with_its_kind_and_description(capsys):
+    assert main(["schedules"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == bundled_schedules()
+    native = next(line for line in lines if line.split()[0] == "native")
+    assert native.split()[1] == "native"
+    assert native.endswith(load_schedule("native").description)
+
+    assert main(["schedules", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["name"] for r in rows] == bundled_schedules()
+    by_name = {r["name"]: r for r in rows}
+    assert by_name["haptic_then_visual"]["experiment"] == "trajectory"
+    assert all(r["description"] and "\n" not in r["description"] for r in rows)
+
+
+def test_schedules_falls_back_to_the_first_comment_line(tmp_path, monkeypatch, capsys):
+    import controlbasis.paths
+
+    (tmp_path / "plain.toml").write_text('# A plain schedule,   for the listing.\n# more\nname = "plain"\nrobot = "salisbury"\n')
+    (tmp_path / "kinded.toml").write_text('# ignored\nname = "kinded"\nrobot = "salisbury"\nexperiment = "native"\n'
+                                          'description = "the description key wins"\n')
+    monkeypatch.setattr(controlbasis.paths, "schedules_dir", lambda: tmp_path)
+    assert main(["schedules"]) == 0
+    assert capsys.readouterr().out.splitlines() == [
+        "kinded  native  the description key wins",
+        "plain   -       A plain schedule, for the listing.",
+    ]
