@@ -177,6 +177,23 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def workers_default_to_available_cpus(parser: argparse.ArgumentParser) -> None:
+    """Make the ``--workers`` of a subcommand's *parser* (see
+    :func:`~controlbasis.parallel.add_executor_arguments`) default to the CPUs available
+    to this process (its affinity mask, else ``os.cpu_count()``); ``--workers 1`` is still
+    a serial run. ``run``, ``sweep`` and ``reproduce`` take it."""
+    from .parallel import available_cpus
+
+    cpus = available_cpus()
+    for action in parser._actions:
+        if "--workers" in action.option_strings:
+            action.default = cpus
+            action.help = (f"worker processes (local) or CPUs of the local Ray instance; default: the CPUs "
+                           f"available to this process ({cpus} here); 1 runs serially")
+            return
+    raise ValueError(f"{parser.prog} has no --workers option")
+
+
 def installed_version() -> str:
     """The version in the installed distribution's metadata (pyproject's ``version``, the
     one source of it)."""
@@ -245,7 +262,9 @@ def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_run)
 
+    workers_default_to_available_cpus(p)
     add_sweep_command(sub)
+    workers_default_to_available_cpus(sub.choices["sweep"])
     add_compare_command(sub)
 
     if plugins is not None:

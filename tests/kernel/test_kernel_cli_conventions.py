@@ -74,3 +74,31 @@ def test_schedules_falls_back_to_the_first_comment_line(tmp_path, monkeypatch, c
         "kinded  native  the description key wins",
         "plain   -       A plain schedule, for the listing.",
     ]
+
+
+WORKER_COMMANDS = {
+    "run": ["run", "native", "--out", "o"],
+    "sweep": ["sweep", "native", "--seeds", "0", "--out", "o"],
+    "reproduce": ["reproduce", "--out", "o"],
+}
+
+
+@pytest.mark.parametrize("command", sorted(WORKER_COMMANDS))
+def test_workers_default_to_the_cpus_available_to_the_process(command, monkeypatch):
+    import os
+
+    from controlbasis.cli import build_parser
+    from controlbasis.parallel import executor_from_args
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 2, 5}, raising=False)
+    args = build_parser().parse_args(WORKER_COMMANDS[command])
+    assert args.workers == 3
+    assert executor_from_args(args).to_json() == {"kind": "local", "workers": 3, "address": None}
+    assert "(3 here)" in build_parser()._subparsers._group_actions[0].choices[command].format_help()
+
+    serial = build_parser().parse_args([*WORKER_COMMANDS[command], "--workers", "1"])
+    assert executor_from_args(serial).to_json() == {"kind": "serial", "workers": 1, "address": None}
+
+    monkeypatch.delattr(os, "sched_getaffinity", raising=False)  # e.g. macOS, Windows
+    monkeypatch.setattr(os, "cpu_count", lambda: 7)
+    assert build_parser().parse_args(WORKER_COMMANDS[command]).workers == 7

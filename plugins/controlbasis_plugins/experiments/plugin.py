@@ -59,6 +59,9 @@ def cb_experiments():
 
 @hookimpl
 def cb_add_commands(subparsers):
+    from controlbasis.cli import workers_default_to_available_cpus
+
     from .reproduce import add_command
 
     add_command(subparsers)
+    workers_default_to_available_cpus(subparsers.choices["reproduce"])  # --workers: the available CPUs
