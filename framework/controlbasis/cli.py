@@ -5,7 +5,8 @@ one-line message to stderr and exits with code 2. A traceback reaching a user is
 Ctrl-C (exit code 130) and ``kill PID`` (SIGTERM, 143) end the command and its worker
 processes, and say how to continue it.
 ``-p MODULE`` before the command loads a plugin module in every kernel of the command, its
-worker processes' too (through ``CONTROLBASIS_PLUGINS``).
+worker processes' too (through ``CONTROLBASIS_PLUGINS``). ``-v`` (INFO) and ``-vv`` (DEBUG)
+before the command show log messages on stderr (WARNING and above otherwise).
 """
 
 from __future__ import annotations
@@ -13,7 +14,9 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import logging
 import os
+import re
 import signal
 import sys
 import threading
@@ -21,6 +24,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .errors import ControlBasisError
+
+log = logging.getLogger("controlbasis.cli")
 
 
 def seed_argument(text: str) -> int:
@@ -217,6 +222,9 @@ def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
         description="Control bases, DEDS supervisors and developmental grasp learning (see README.md).",
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {installed_version()}")
+    parser.add_argument("-v", "--verbose", action="count", default=0,
+                        help="show log messages on stderr: INFO with -v, DEBUG with -vv (default: WARNING); "
+                             "before COMMAND")
     parser.add_argument("-p", "--plugin", action="append", default=[], metavar="MODULE",
                         help="also load this importable plugin module (repeatable; before COMMAND)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -293,6 +301,17 @@ def _leading_plugins(argv: Sequence[str]) -> list[str]:
         elif token.startswith("--plugin="):
             names.append(token.partition("=")[2])
             i += 1
+        elif token == "--verbose" or re.fullmatch(r"-v+", token):
+            i += 1
+        elif combined := re.fullmatch(r"-v+p=?(.*)", token):  # -vp MODULE, -vpMODULE
+            if combined.group(1):
+                names.append(combined.group(1))
+                i += 1
+            elif i + 1 < len(argv):
+                names.append(argv[i + 1])
+                i += 2
+            else:
+                return names
         elif token.startswith("-p") and not token.startswith("--") and len(token) > 2:
             names.append(token[2:].removeprefix("="))
             i += 1
@@ -330,6 +349,30 @@ def _sigterm_unwinds():
         signal.signal(signal.SIGTERM, previous)
 
 
+def log_level(verbosity: int) -> int:
+    """The logging level of ``-v`` given *verbosity* times: WARNING, INFO, then DEBUG."""
+    return logging.WARNING if verbosity <= 0 else logging.INFO if verbosity == 1 else logging.DEBUG
+
+
+@contextlib.contextmanager
+def _logging_to_stderr(verbosity: int):
+    """While the command runs, log records of :func:`log_level` and above go to stderr
+    (``logging.basicConfig``); the root logger is left as it was found afterwards."""
+    root = logging.getLogger()
+    level, handlers = root.level, list(root.handlers)
+    logging.basicConfig(level=log_level(verbosity), stream=sys.stderr,
+                        format="%(levelname)s %(name)s: %(message)s")
+    if verbosity > 0:  # also where logging was configured before (an embedding program)
+        root.setLevel(log_level(verbosity))
+    try:
+        yield
+    finally:
+        for handler in root.handlers:
+            if handler not in handlers:
+                root.removeHandler(handler)
+        root.setLevel(level)
+
+
 def main(argv: Sequence[str] | None = None, plugins: Sequence = ()) -> int:
     from .plugins import PLUGINS_ENV, env_plugins
 
@@ -344,8 +387,12 @@ def main(argv: Sequence[str] | None = None, plugins: Sequence = ()) -> int:
         if unknown:
             if any(t == "--plugin" or t.startswith(("-p", "--plugin=")) for t in unknown):
                 parser.error("-p MODULE goes before the command: controlbasis -p MODULE COMMAND ...")
+            if any(t == "--verbose" or re.fullmatch(r"-v+", t) for t in unknown):
+                parser.error("-v goes before the command: controlbasis -v COMMAND ...")
             parser.error(f"unrecognized arguments: {' '.join(unknown)}")
-        with _sigterm_unwinds():
+        with _sigterm_unwinds(), _logging_to_stderr(args.verbose):
+            log.debug("controlbasis %s: %s (plugins from the environment: %s)", installed_version(),
+                      " ".join(argv), os.environ.get(PLUGINS_ENV) or "none")
             return args.func(args)
     except ControlBasisError as exc:
         print(f"controlbasis: error: {exc}", file=sys.stderr)

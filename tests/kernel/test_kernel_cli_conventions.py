@@ -2,6 +2,9 @@
 ``--workers`` defaulting to the available CPUs, ``-v/--verbose`` and ``check --json``."""
 
 import json
+import logging
+import subprocess
+import sys
 
 import pytest
 
@@ -102,3 +105,47 @@ def test_workers_default_to_the_cpus_available_to_the_process(command, monkeypat
     monkeypatch.delattr(os, "sched_getaffinity", raising=False)  # e.g. macOS, Windows
     monkeypatch.setattr(os, "cpu_count", lambda: 7)
     assert build_parser().parse_args(WORKER_COMMANDS[command]).workers == 7
+
+
+@pytest.mark.parametrize("flags, level", [
+    ([], logging.WARNING), (["-v"], logging.INFO), (["--verbose"], logging.INFO),
+    (["-vv"], logging.DEBUG), (["-v", "-v"], logging.DEBUG), (["-vvv"], logging.DEBUG),
+])
+def test_verbose_sets_the_log_level_while_the_command_runs(flags, level, monkeypatch):
+    import controlbasis.cli
+
+    seen = []
+    monkeypatch.setattr(controlbasis.cli, "cmd_schedules",
+                        lambda args: seen.append(logging.getLogger().getEffectiveLevel()) or 0)
+    root = logging.getLogger()
+    before = root.level, list(root.handlers)
+    assert main([*flags, "schedules"]) == 0
+    assert seen == [level]
+    assert (root.level, list(root.handlers)) == before  # left as it was found
+
+
+def run_cli(*args):
+    return subprocess.run(
+        [sys.executable, "-c", "import sys; from controlbasis.cli import main; sys.exit(main(sys.argv[1:]))", *args],
+        capture_output=True, text=True,
+    )
+
+
+def test_verbose_log_messages_go_to_stderr():
+    quiet, debug = run_cli("schedules"), run_cli("-vv", "schedules")
+    assert quiet.returncode == debug.returncode == 0
+    assert quiet.stdout == debug.stdout
+    assert "DEBUG controlbasis.cli:" not in quiet.stderr
+    assert "DEBUG controlbasis.cli: controlbasis " in debug.stderr
+    assert "DEBUG" not in run_cli("-v", "schedules").stderr
+
+
+def test_verbose_combines_with_plugins_and_goes_before_the_command(capsys):
+    for argv in (["-v", "-p", "no_such_plugin_module", "schedules"], ["-vp", "no_such_plugin_module", "schedules"],
+                 ["--verbose", "--plugin=no_such_plugin_module", "schedules"]):
+        assert main(argv) == 2
+        assert "cannot import plugin module 'no_such_plugin_module'" in error_line(capsys)
+    with pytest.raises(SystemExit) as exit_:
+        main(["schedules", "-v"])
+    assert exit_.value.code == 2
+    assert "-v goes before the command" in capsys.readouterr().err
