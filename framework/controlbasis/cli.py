@@ -86,6 +86,17 @@ def cmd_check(args: argparse.Namespace) -> int:
     kernel, schedule = _load(args.schedule)
     synthesis = kernel.check(schedule)
     sup = synthesis.supervisor
+    if args.json:
+        from .schedule import source_of
+
+        print(json.dumps({
+            "schedule": args.schedule, "source": source_of(schedule), "name": schedule.name,
+            "experiment": schedule.experiment, "ok": True, "robot": synthesis.basis.robot,
+            "controllers": len(synthesis.basis), "stages": len(schedule.stages),
+            "supervisor_states": len(sup), "supervisor_transitions": sup.num_transitions,
+            "plant_states": len(synthesis.plant),
+        }, indent=2))
+        return 0
     print(
         f"{args.schedule}: ok — robot {synthesis.basis.robot!r}, {len(synthesis.basis)} controllers, "
         f"{len(schedule.stages)} stage(s); supervisor: {len(sup)} states, "
@@ -240,6 +251,7 @@ def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
 
     p = sub.add_parser("check", help="validate a schedule and synthesise its supervisor")
     p.add_argument("schedule", help="schedule file (or a name under schedules/)")
+    p.add_argument("--json", action="store_true", help="print what it checked as JSON")
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("schedules", help="list the bundled schedules: name, experiment kind, description")

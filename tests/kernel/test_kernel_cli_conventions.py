@@ -10,7 +10,7 @@ import pytest
 
 from controlbasis.cli import main
 from controlbasis.errors import ScheduleError
-from controlbasis.schedule import bundled_schedules, load_schedule
+from controlbasis.schedule import bundled_schedules, load_schedule, source_of
 
 
 def error_line(capsys) -> str:
@@ -149,3 +149,22 @@ def test_verbose_combines_with_plugins_and_goes_before_the_command(capsys):
         main(["schedules", "-v"])
     assert exit_.value.code == 2
     assert "-v goes before the command" in capsys.readouterr().err
+
+
+def test_check_json_holds_what_check_prints(capsys):
+    import re
+
+    assert main(["check", "native"]) == 0
+    text = capsys.readouterr().out.strip()
+    assert main(["check", "native", "--json"]) == 0
+    out = capsys.readouterr().out
+    data = json.loads(out)
+    assert data["schedule"] == "native" and data["name"] == "native" and data["ok"] is True
+    assert data["source"] == source_of(load_schedule("native"))
+    assert data["experiment"] == "native"
+    numbers = re.fullmatch(r"native: ok — robot '(\w+)', (\d+) controllers, (\d+) stage\(s\); supervisor: (\d+) "
+                           r"states, (\d+) transitions \(plant (\d+) states\)", text).groups()
+    assert [data[k] for k in ("robot", "controllers", "stages", "supervisor_states", "supervisor_transitions",
+                              "plant_states")] == [numbers[0], *map(int, numbers[1:])]
+    assert main(["check", "nativ", "--json"]) == 2  # errors stay one line on stderr, exit 2
+    assert capsys.readouterr().out == ""
