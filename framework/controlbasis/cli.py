@@ -39,11 +39,66 @@ def seed_argument(text: str) -> int:
     return seed
 
 
-def _load(text: str):
+def _set_value(text: str):
+    """A ``--set`` value: a TOML value (``4``, ``0.2``, ``true``, ``"x"``, ``[1, 2]``,
+    ``{a = 1}``), or else the text itself as a string (``robot=barrett_bh8``)."""
+    import tomllib
+
+    try:
+        return tomllib.loads(f"value = {text}")["value"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def with_settings(schedule, settings: Sequence[str]):
+    """*schedule* with ``KEY=VALUE`` *settings* applied (``--set``): KEY is a dotted path
+    into the schedule file (``trials.evaluation``, ``learning.alpha``, ``stages.0.until.trials``,
+    ``parameters.NAME``), VALUE a TOML value. The result is validated as a file would be
+    (unknown keys and wrong types are errors) and so is recorded, as the whole schedule is,
+    in a run's ``run_schedule.json``."""
+    from .errors import ScheduleError
+    from .schedule import Schedule, source_of
+    from .validation import validate
+
+    if not settings:
+        return schedule
+    source = source_of(schedule)
+    data = json.loads(schedule.model_dump_json())
+    for setting in settings:
+        key, eq, text = setting.partition("=")
+        parts = key.strip().split(".")
+        if not eq or not all(parts):
+            raise ScheduleError(f"--set {setting}: give KEY=VALUE, KEY a dotted path such as trials.evaluation")
+        node: object = data
+        for depth, part in enumerate(parts):
+            where = ".".join(parts[:depth + 1])
+            last = depth == len(parts) - 1
+            if isinstance(node, list):
+                if not part.isdigit() or int(part) >= len(node):
+                    raise ScheduleError(f"{source}: --set {setting}: {where}: {'.'.join(parts[:depth])} has "
+                                        f"{len(node)} entries, numbered from 0 (got {part!r})")
+                index: int | str = int(part)
+            elif isinstance(node, dict):
+                index = part
+            else:
+                raise ScheduleError(f"{source}: --set {setting}: {'.'.join(parts[:depth])} is a value, "
+                                    f"not a table (got {node!r})")
+            if last:
+                node[index] = _set_value(text.strip())  # type: ignore[index]
+            else:
+                if isinstance(node, dict) and node.get(index) is None:
+                    node[index] = {}
+                node = node[index]  # type: ignore[index]
+    updated = validate(Schedule, data, f"{source} (with --set {' '.join(settings)})", ScheduleError)
+    object.__setattr__(updated, "_source", source)
+    return updated
+
+
+def _load(text: str, settings: Sequence[str] = ()):
     from .kernel import Kernel
     from .schedule import load_schedule
 
-    schedule = load_schedule(text)
+    schedule = with_settings(load_schedule(text), settings)
     return Kernel.for_schedule(schedule), schedule
 
 
@@ -83,7 +138,7 @@ def cmd_basis(args: argparse.Namespace) -> int:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    kernel, schedule = _load(args.schedule)
+    kernel, schedule = _load(args.schedule, args.set)
     synthesis = kernel.check(schedule)
     sup = synthesis.supervisor
     if args.json:
@@ -146,7 +201,7 @@ def cmd_supervisor(args: argparse.Namespace) -> int:
     from .deds import to_dot, to_gen, to_json
     from .supervision import stage_automaton
 
-    kernel, schedule = _load(args.schedule)
+    kernel, schedule = _load(args.schedule, args.set)
     automaton = stage_automaton(schedule) if args.stages else kernel.check(schedule).supervisor
     if args.format == "dot":
         print(to_dot(automaton))
@@ -182,7 +237,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .parallel import executor_from_args
     from .runner import headline, run_schedule
 
-    kernel, schedule = _load(args.schedule)
+    kernel, schedule = _load(args.schedule, args.set)
     summary_path = run_schedule(
         kernel, schedule, Path(args.out), seed=args.seed, resume=args.resume, executor=executor_from_args(args),
         progress=not args.quiet,
@@ -221,6 +276,12 @@ def installed_version() -> str:
         return "unknown (not installed)"
 
 
+def _add_set_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a schedule field, e.g. --set trials.evaluation=4 (a dotted path, a TOML "
+                             "value; validated as the file is; repeatable)")
+
+
 def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
     """The parser; with *plugins* not None, a kernel with the built-ins, entry points and
     *plugins* adds its plugins' subcommands (``cb_add_commands``)."""
@@ -252,6 +313,7 @@ def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="validate a schedule and synthesise its supervisor")
     p.add_argument("schedule", help="schedule file (or a name under schedules/)")
     p.add_argument("--json", action="store_true", help="print what it checked as JSON")
+    _add_set_argument(p)
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("schedules", help="list the bundled schedules: name, experiment kind, description")
@@ -263,6 +325,7 @@ def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
     p.add_argument("--format", choices=("dot", "gen", "json"), default="dot",
                    help="Graphviz dot, libFAUDES .gen, or JSON (default: dot)")
     p.add_argument("--stages", action="store_true", help="print only the stage automaton")
+    _add_set_argument(p)
     p.set_defaults(func=cmd_supervisor)
 
     p = sub.add_parser("schema", help="print the JSON Schema of schedule files")
@@ -280,6 +343,7 @@ def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue from the checkpoints in --out")
     add_executor_arguments(p)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    _add_set_argument(p)
     p.set_defaults(func=cmd_run)
 
     workers_default_to_available_cpus(p)

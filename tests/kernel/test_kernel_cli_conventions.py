@@ -168,3 +168,42 @@ def test_check_json_holds_what_check_prints(capsys):
                               "plant_states")] == [numbers[0], *map(int, numbers[1:])]
     assert main(["check", "nativ", "--json"]) == 2  # errors stay one line on stderr, exit 2
     assert capsys.readouterr().out == ""
+
+
+def test_set_overrides_schedule_fields_validated_as_the_file_is(capsys):
+    from controlbasis.cli import with_settings
+
+    native = load_schedule("native")
+    changed = with_settings(native, ["trials.evaluation=4", "seed = 3", "learning.alpha=0.25",
+                                     "stages.0.until.trials=2", "description=another one"])
+    assert (changed.trials.evaluation, changed.seed, changed.learning.alpha) == (4, 3, 0.25)
+    assert changed.stages[0].until.trials == 2 and changed.description == "another one"
+    assert source_of(changed) == source_of(native) and native.trials.evaluation != 4  # a copy
+    for name in bundled_schedules():  # no setting changes nothing: the dump validates back to itself
+        schedule = load_schedule(name)
+        assert with_settings(schedule, [f"seed={schedule.seed}"]) == schedule
+
+    for setting, message in [
+        ("trials.evaluaton=4", "trials.evaluaton: unknown key (did you mean 'evaluation'?)"),
+        ("trials.evaluation=four", "trials.evaluation: Input should be a valid integer"),
+        ("trials.evaluation=-1", "trials.evaluation"),
+        ("seed.x=1", "seed is a value, not a table"),
+        ("stages.3.name=x", "stages has 1 entries"),
+        ("seed", "give KEY=VALUE"),
+    ]:
+        assert main(["check", "native", "--set", setting]) == 2
+        line = error_line(capsys)
+        assert message in line and "--set" in line, line
+
+
+def test_a_run_records_its_settings(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "native", "--set", "trials.evaluation=4", "--set", "seed=5", "--out", str(out),
+                 "--workers", "1", "--quiet"]) == 0
+    held = json.loads((out / "run_schedule.json").read_text())
+    assert held["schedule"]["trials"]["evaluation"] == 4 and held["seed"] == 5
+    assert capsys.readouterr().out.strip().endswith(f"wrote {out / 'summary.json'}")
+    # continuing with other settings is refused, as with an edited schedule file
+    assert main(["run", "native", "--set", "trials.evaluation=3", "--set", "seed=5", "--out", str(out),
+                 "--workers", "1", "--quiet", "--resume"]) == 2
+    assert "evaluation" in error_line(capsys)
