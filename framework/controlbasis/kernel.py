@@ -87,6 +87,7 @@ class Kernel:
     ) -> None:
         self.plugin_manager: PluginManager = create_plugin_manager(builtins, plugins, entry_points=entry_points)
         self.hook = self.plugin_manager.hook
+        self._potentials: dict[str, PotentialSpec] | None = None
         self.hook.cb_configure(kernel=self)
 
     @classmethod
@@ -186,8 +187,9 @@ class Kernel:
     def controller(self, controller: ControllerSpec, params: Any = None) -> Controller:
         """The runnable controller of a composed *controller* (an entry of :meth:`basis`),
         built by its potential's control law with tuning *params* (``None``: defaults)."""
-        potentials = {p.name: p for p in self.potentials}
-        potential = potentials.get(controller.potential)
+        if self._potentials is None:  # asked once per activation: the hook's answer is kept
+            self._potentials = {p.name: p for p in self.potentials}
+        potential = self._potentials.get(controller.potential)
         if potential is None or potential.control_law is None:
             raise PluginError(f"controller {controller.name!r}: potential {controller.potential!r} has no control "
                               "law (a PotentialSpec's control_law builds the runnable controller)")
