@@ -13,7 +13,6 @@ NaN or inf never leaves the sensor: a corrupt input raises :class:`SensorError`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 

@@ -24,7 +24,7 @@ from typing import Any, ClassVar
 import dartpy as dart
 import numpy as np
 
-from controlbasis.contact import ContactReading, ProbeOutcome, ProbeResult, no_contact
+from controlbasis.contact import ContactReading, ProbeOutcome, ProbeResult, no_contact  # noqa: F401 - re-exported
 from controlbasis.errors import EffectorError, RobotError, did_you_mean, unknown_name
 from controlbasis.robot import Robot, load_robot
 
