@@ -16,7 +16,7 @@ from collections.abc import Callable
 from types import ModuleType
 from typing import Any
 
-from .contact import ContactReading, ContactWorld, ProbeOutcome, ProbeResult, WorldSpec
+from .contact import ContactReading, ContactWorld, ObjectFamily, ProbeOutcome, ProbeResult, WorldSpec
 from .control import Controller, Status, StepResult
 from .errors import PluginError
 from .experiment import BenchmarkSpec, ExperimentSpec
@@ -29,7 +29,7 @@ _EXPECTED = {
     "cb_potentials": PotentialSpec,
     "cb_experiments": ExperimentSpec,
     "cb_benchmarks": BenchmarkSpec,
-    "cb_object_families": str,
+    "cb_object_families": ObjectFamily,
     "cb_worlds": WorldSpec,
     "cb_grasp_metrics": GraspMetricSpec,
 }

@@ -54,6 +54,29 @@ class ProbeResult:
 
 
 @runtime_checkable
+class ContactSensor(Protocol):
+    """A fingertip contact sensor: what it reports of a true contact.
+
+    The plugin declaring a sensor type gives its :class:`~controlbasis.resources.ResourceType`
+    a ``build(sensor, rng, *, position_noise, normal_noise) -> ContactSensor``: *sensor* is
+    the robot's :class:`~controlbasis.resources.Sensor` (its ``parameters`` are the sensor's
+    own keys in ``robot.toml``), *rng* the trial's generator (draw every noise sample from
+    it), and the two noise figures the schedule's ``[world]`` table gives the world (m, rad;
+    a sensor with its own noise model may ignore them). A world calls :meth:`sense` once
+    each time a finger makes contact and :meth:`ContactWorld.read` returns that reading.
+    """
+
+    def sense(self, finger: str, position: np.ndarray, normal: np.ndarray) -> ContactReading:
+        """The reading of a contact at *position* (3,) m with inward unit *normal* (3,), hand frame."""
+
+
+SensorBuild = Callable[..., ContactSensor]
+"""``build(rng, *, position_noise, normal_noise) -> ContactSensor``: a sensor type's build
+bound to one sensor of a robot; what :meth:`Kernel.world <controlbasis.Kernel.world>` hands
+a world, one per finger label, in its ``sensors`` option."""
+
+
+@runtime_checkable
 class ContactWorld(Protocol):
     """The contract of a world (see :func:`controlbasis.checks.check_world`).
 
@@ -100,12 +123,30 @@ class ContactWorld(Protocol):
 
 
 @dataclass(frozen=True)
+class ObjectFamily:
+    """A family of objects a plugin can put in front of a robot (``cb_object_families``).
+
+    ``sample(rng)`` draws one object of the family (its size, shape and pose) from the
+    :class:`numpy.random.Generator` *rng* alone, so a trial's object depends only on its
+    generator; the object is what the worlds of the same plugin accept in
+    :meth:`ContactWorld.reset`. ``sample`` must be picklable (a module-level function or a
+    :func:`functools.partial` of one): worker processes draw their own objects.
+    """
+
+    name: str
+    sample: Callable[[np.random.Generator], Any]
+    description: str = ""
+
+
+@dataclass(frozen=True)
 class WorldSpec:
     """A world a plugin provides (``cb_worlds``).
 
-    ``build(robot_dir, *, position_noise, normal_noise, rng)`` returns a
+    ``build(robot_dir, *, position_noise, normal_noise, rng, sensors)`` returns a
     :class:`ContactWorld` for the robot folder *robot_dir* (its ``robot.toml`` says
-    ``[parameters] world = name``); noise in m and rad (see the tactile sensor's model).
+    ``[parameters] world = name``); noise in m and rad (see the tactile sensor's model);
+    *sensors* maps finger labels to the :data:`SensorBuild` of the contact sensor riding
+    on that finger, which the world must read its contacts through.
     ``build`` must be picklable (a module-level class or function): worker processes
     build their own worlds from it.
     """

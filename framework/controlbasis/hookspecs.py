@@ -25,7 +25,7 @@ import pluggy
 if TYPE_CHECKING:
     import argparse
 
-    from .contact import WorldSpec
+    from .contact import ObjectFamily, WorldSpec
     from .experiment import BenchmarkSpec, ExperimentSpec
     from .kernel import Kernel
     from .quality import GraspMetricSpec
@@ -96,12 +96,16 @@ def cb_grasp_metrics() -> list[GraspMetricSpec]:
 
 
 @hookspec
-def cb_object_families() -> list[str]:
-    """Name the object families this plugin can put in front of a robot.
+def cb_object_families() -> list[ObjectFamily]:
+    """Contribute object families: a name and a sampler of random objects.
 
-    A schedule's ``objects = [...]`` may only name families some plugin provides.
+    A schedule's ``objects = [...]`` may only name families some plugin provides (a
+    schedule naming none uses all of them); every trial draws its object with the family's
+    ``sample(rng)`` from the trial's own generator (:meth:`~controlbasis.Kernel.sample_object`).
+    The DART plugin contributes the paper's ``cylinder``, ``rectangular_prism`` and
+    ``triangular_prism``.
 
-    :return: a list of family names, e.g. ``["cylinder", "rectangular_prism"]``.
+    :return: a list of :class:`~controlbasis.contact.ObjectFamily`.
     """
 
 

@@ -16,6 +16,7 @@ only when a world, a solver or a filter bank is actually built.
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -24,7 +25,7 @@ from typing import Any
 
 from pydantic import BaseModel
 
-from .contact import ContactWorld, WorldSpec
+from .contact import ContactWorld, ObjectFamily, WorldSpec
 from .control import Controller
 from .errors import ControlBasisError, PluginError, RobotError, ScheduleError, SupervisorError, unknown_name
 from .experiment import BenchmarkSpec, ExperimentSpec
@@ -88,6 +89,7 @@ class Kernel:
         self.plugin_manager: PluginManager = create_plugin_manager(builtins, plugins, entry_points=entry_points)
         self.hook = self.plugin_manager.hook
         self._potentials: dict[str, PotentialSpec] | None = None
+        self._families: dict[str, ObjectFamily] | None = None
         self.hook.cb_configure(kernel=self)
 
     @classmethod
@@ -131,8 +133,11 @@ class Kernel:
         return {m.name: m for m in _collect(self.hook.cb_grasp_metrics(), "grasp metric")}
 
     @property
-    def object_families(self) -> list[str]:
-        return _collect(self.hook.cb_object_families(), "object family")
+    def object_families(self) -> dict[str, ObjectFamily]:
+        """The object families by name, in plugin registration order (asked once, then kept)."""
+        if self._families is None:
+            self._families = {f.name: f for f in _collect(self.hook.cb_object_families(), "object family")}
+        return self._families
 
     @property
     def experiments(self) -> dict[str, ExperimentSpec]:
@@ -179,10 +184,14 @@ class Kernel:
     def world(self, robot: str | Robot, **options: Any) -> ContactWorld:
         """Build the world of *robot* (a name under ``robots/``, a folder, or a loaded Robot;
         see :meth:`world_spec`); *options* go to its ``build`` (``position_noise``,
-        ``normal_noise``, ``rng``)."""
+        ``normal_noise``, ``rng``), with ``sensors``: each sensor whose type has a ``build``
+        (see :class:`~controlbasis.resources.ResourceType`), bound to it, by label."""
         loaded = self.robot(robot)
         where = robot if isinstance(robot, str) else str(loaded.directory or loaded.name)
-        return self.world_spec(loaded).build(where, **options)
+        types = self.resource_types
+        sensors = {s.label: functools.partial(types[s.type].build, s)
+                   for s in loaded.sensors if types[s.type].build is not None}
+        return self.world_spec(loaded).build(where, sensors=sensors, **options)
 
     def controller(self, controller: ControllerSpec, params: Any = None) -> Controller:
         """The runnable controller of a composed *controller* (an entry of :meth:`basis`),
@@ -205,6 +214,14 @@ class Kernel:
         if not isinstance(parameters, spec.parameters):
             parameters = validate(spec.parameters, dict(parameters or {}), where.rsplit(".", 1)[0], ScheduleError)
         return spec.build(parameters)
+
+    def sample_object(self, family: str, rng: Any) -> Any:
+        """An object of *family* drawn from the generator *rng* by the plugin that contributes it."""
+        families = self.object_families
+        if family not in families:
+            raise ScheduleError(unknown_name("object family", family, families)
+                                + " (plugins contribute object families through cb_object_families)")
+        return families[family].sample(rng)
 
     # --- schedules -----------------------------------------------------------------------
 
@@ -239,7 +256,7 @@ class Kernel:
         spec = self._experiment(schedule)
         _world(spec, schedule)
         parameters = _parameters(spec, schedule)
-        check_against(schedule, basis, families=self.object_families, learners=None if spec is None else spec.learners)
+        check_against(schedule, basis, families=list(self.object_families), learners=None if spec is None else spec.learners)
         if spec is not None and spec.check is not None:
             spec.check(self, schedule, parameters)
         return synthesise(schedule, basis)

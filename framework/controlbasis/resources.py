@@ -10,8 +10,9 @@ name: the potential's ``prefix`` and the labels of the resources it binds, e.g.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 if TYPE_CHECKING:
     from .control import ControlLaw
@@ -21,22 +22,31 @@ from .errors import RobotError
 
 @dataclass(frozen=True)
 class ResourceType:
-    """A kind of sensor or effector a plugin can provide (e.g. ``contact``, ``finger``)."""
+    """A kind of sensor or effector a plugin can provide (e.g. ``contact``, ``finger``).
+
+    ``build`` binds a sensor of this type to a world: for contact sensors,
+    ``build(sensor, rng, *, position_noise, normal_noise)`` returns the
+    :class:`~controlbasis.contact.ContactSensor` a world reads that sensor's contacts
+    through. ``None``: the world that simulates the type reads it itself (a camera, say).
+    """
 
     name: str
     kind: Literal["sensor", "effector"]
     description: str = ""
+    build: Callable[..., Any] | None = None
 
 
 @dataclass(frozen=True)
 class Sensor:
-    """One sensor of a robot; ``effector`` names the effector it rides on, if any."""
+    """One sensor of a robot; ``effector`` names the effector it rides on, if any;
+    ``parameters`` are its own keys in ``robot.toml`` (a noise model's, say)."""
 
     name: str
     type: str
     label: str
     effector: str | None = None
     link: str | None = None
+    parameters: Mapping[str, Any] = field(default_factory=dict, hash=False, compare=False)
 
 
 @dataclass(frozen=True)

@@ -38,6 +38,7 @@ class SensorModel(_Strict):
     label: str = Field(pattern=_NAME)
     effector: str | None = None
     link: str | None = None
+    parameters: dict[str, Any] = Field(default_factory=dict, description="the sensor type's own keys")
 
 
 class RobotModel(_Strict):
@@ -82,7 +83,8 @@ class Robot:
         self.directory = directory
         # The file the robot was read from, for messages (``<robot NAME>`` for one built in code).
         self.source = str(directory / "robot.toml") if directory is not None else f"<robot {model.name}>"
-        self.sensors = tuple(Sensor(s.name, s.type, s.label, s.effector, s.link) for s in model.sensors)
+        self.sensors = tuple(Sensor(s.name, s.type, s.label, s.effector, s.link, dict(s.parameters))
+                             for s in model.sensors)
         self.effectors = tuple(Effector(e.name, e.type, e.label, tuple(e.joints)) for e in model.effectors)
 
     @property

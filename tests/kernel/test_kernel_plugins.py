@@ -9,6 +9,7 @@ import sys
 import types
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from controlbasis import hookimpl, hookspecs
@@ -125,7 +126,9 @@ def test_unimportable_plugin_module():
 def test_cb_resource_types_and_cb_object_families_reach_the_kernel(toy_kernel):
     """Hooks cb_resource_types and cb_object_families (and cb_potentials below)."""
     assert toy_kernel.resource_types["test_touch"].kind == "sensor"
-    assert toy_kernel.object_families == ["test_block"]
+    assert list(toy_kernel.object_families) == ["test_block"]
+    a, b = (toy_kernel.sample_object("test_block", np.random.default_rng(3)) for _ in range(2))
+    assert a == b and 0.03 <= a["side"] <= 0.06  # drawn from the generator alone
 
 
 def test_cb_experiments_and_cb_benchmarks_reach_the_kernel():

@@ -1,7 +1,13 @@
 """A toy plugin for kernel tests: touch sensors, fingers and a squeeze potential."""
 
 from controlbasis import hookimpl
+from controlbasis.contact import ObjectFamily
 from controlbasis.resources import PotentialSpec, ResourceType
+
+
+def block(rng):
+    """A test block: its side in m."""
+    return {"side": float(rng.uniform(0.03, 0.06))}
 
 
 @hookimpl
@@ -16,4 +22,4 @@ def cb_potentials():
 
 @hookimpl
 def cb_object_families():
-    return ["test_block"]
+    return [ObjectFamily("test_block", block, "cubes 3-6 cm a side")]

@@ -33,11 +33,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 import dartpy as dart
 import numpy as np
 
+from controlbasis.contact import SensorBuild
 from controlbasis.errors import RobotError
 
 from .hand import hand_rotation
@@ -197,7 +199,8 @@ class BarrettWorld(TrialWorld):
     palm_clearance = 0.01
 
     def __init__(self, robot_dir: str | Path = "barrett_bh8", *, position_noise: float = 0.0,
-                 normal_noise: float = 0.0, rng: np.random.Generator):
+                 normal_noise: float = 0.0, rng: np.random.Generator,
+                 sensors: Mapping[str, SensorBuild] | None = None):
         robot = load_hand_robot(robot_dir)
         with reading_parameters(robot) as p:
             self.open_flexion = math.radians(float(p["open_flexion"]))
@@ -210,7 +213,8 @@ class BarrettWorld(TrialWorld):
             press_steps = int(p["press_steps"])
         hand = BarrettHand(robot.urdf_path, coupling)
         self.press = FingertipPress(hand.tip_surface, press_steps)
-        super().__init__(robot, hand, preshapes, position_noise=position_noise, normal_noise=normal_noise, rng=rng)
+        super().__init__(robot, hand, preshapes, position_noise=position_noise, normal_noise=normal_noise, rng=rng,
+                         sensors=sensors)
         self._spread = self.preshapes[self._preshape]
 
     # ----------------------------------------------------------------- TrialWorld hooks
@@ -279,7 +283,7 @@ class BarrettWorld(TrialWorld):
         point_world = pose[:3, :3] @ recovered.point + pose[:3, 3]
         normal_world = pose[:3, :3] @ recovered.normal
         rot, origin = hand.rotation, hand.origin
-        return self.sensor.sense(finger, rot.T @ (point_world - origin), rot.T @ normal_world)
+        return self.sensors[finger].sense(finger, rot.T @ (point_world - origin), rot.T @ normal_world)
 
     def _engage(self, finger: str, q_from: float) -> str:
         """Close *finger* from *q_from* onto the object and read its sensor; "" or why not.

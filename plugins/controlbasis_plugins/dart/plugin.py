@@ -2,18 +2,34 @@
 
 from __future__ import annotations
 
+import functools
+
 from controlbasis import hookimpl
-from controlbasis.contact import WorldSpec
+from controlbasis.contact import ObjectFamily, WorldSpec
 from controlbasis.experiment import BenchmarkSpec
 from controlbasis.resources import ResourceType
 
-FAMILIES = ("cylinder", "rectangular_prism", "triangular_prism")
+from .objects import FAMILIES, sample_object  # pure numpy: no dartpy
+
+_DESCRIPTIONS = {
+    "cylinder": "upright cylinders, radius 1.5-5 cm",
+    "rectangular_prism": "upright boxes 3-8 cm a side (a fifth of them square)",
+    "triangular_prism": "upright triangular prisms, circumradius 2-5 cm (a quarter equilateral)",
+}
+
+
+def tactile_sensor(sensor, rng, *, position_noise: float, normal_noise: float):
+    """The ``contact`` type's binding: a Brock-style tactile sensor with the world's noise."""
+    from .tactile import TactileSensor
+
+    return TactileSensor(position_noise, normal_noise, rng)
 
 
 @hookimpl
 def cb_resource_types():
     return [
-        ResourceType("contact", "sensor", "fingertip contact position and inward normal (Brock-style tactile sensor)"),
+        ResourceType("contact", "sensor", "fingertip contact position and inward normal (Brock-style tactile sensor)",
+                     build=tactile_sensor),
         ResourceType("finger", "effector", "a finger probing with guarded moves (inverse kinematics in DART)"),
     ]
 
@@ -43,7 +59,7 @@ def cb_worlds():
 
 @hookimpl
 def cb_object_families():
-    return list(FAMILIES)
+    return [ObjectFamily(f, functools.partial(sample_object, f), _DESCRIPTIONS[f]) for f in FAMILIES]
 
 
 def _bench_probe(**options):

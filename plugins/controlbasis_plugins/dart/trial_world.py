@@ -24,7 +24,9 @@ from typing import Any, ClassVar
 import dartpy as dart
 import numpy as np
 
-from controlbasis.contact import ContactReading, ProbeOutcome, ProbeResult, no_contact  # noqa: F401 - re-exported
+from controlbasis.contact import (  # noqa: F401 - ContactReading, ProbeOutcome, ProbeResult re-exported
+    ContactReading, ProbeOutcome, ProbeResult, SensorBuild, no_contact,
+)
 from controlbasis.errors import EffectorError, RobotError, did_you_mean, unknown_name
 from controlbasis.robot import Robot, load_robot
 
@@ -153,6 +155,7 @@ class TrialWorld(abc.ABC):
         position_noise: float,
         normal_noise: float,
         rng: np.random.Generator,
+        sensors: Mapping[str, SensorBuild] | None = None,
     ):
         self.robot = robot
         with reading_parameters(robot) as params:
@@ -165,7 +168,9 @@ class TrialWorld(abc.ABC):
         self.fingers: tuple[str, ...] = finger_labels(robot)
         self.hand = hand
         self.tip_radius = float(hand.tip_radius)
-        self.sensor = TactileSensor(position_noise, normal_noise, rng)
+        self._sensor_builds = dict(sensors or {})
+        self.position_noise, self.normal_noise = position_noise, normal_noise
+        self._bind_sensors(rng)
         self._rng = rng
         self._render_rng = rng.spawn(1)[0]
         self._build_collision()
@@ -275,9 +280,18 @@ class TrialWorld(abc.ABC):
     def reseed(self, rng: np.random.Generator) -> None:
         """Draw sensor noise and render noise from *rng* from now on (one stream per trial
         makes a trial's result independent of the trials before it)."""
-        self.sensor = TactileSensor(self.sensor.position_noise, self.sensor.normal_noise, rng)
+        self._bind_sensors(rng)
         self._rng = rng
         self._render_rng = rng.spawn(1)[0]
+
+    def _bind_sensors(self, rng: np.random.Generator) -> None:
+        """One contact sensor per finger drawing from *rng*: the robot's sensor types' own
+        (``sensors``, bound by the kernel) or the Brock-style tactile sensor."""
+        self.sensor = TactileSensor(self.position_noise, self.normal_noise, rng)
+        self.sensors = {f: self.sensor for f in self.fingers}
+        for finger, build in self._sensor_builds.items():
+            if finger in self.sensors:
+                self.sensors[finger] = build(rng, position_noise=self.position_noise, normal_noise=self.normal_noise)
 
     def reset(
         self,

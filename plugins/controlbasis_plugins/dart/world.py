@@ -30,10 +30,12 @@ the true one); the probe counter counts every :meth:`GraspWorld.probe` call, rea
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
+from controlbasis.contact import SensorBuild
 from controlbasis.errors import RobotError
 
 from .hand import SalisburyHand
@@ -71,6 +73,7 @@ class GraspWorld(TrialWorld):
         position_noise: float = 0.0005,
         normal_noise: float = 0.02,
         rng: np.random.Generator,
+        sensors: Mapping[str, SensorBuild] | None = None,
     ):
         robot = load_hand_robot(robot_dir)
         with reading_parameters(robot) as params:
@@ -84,7 +87,8 @@ class GraspWorld(TrialWorld):
                 for name, angles in params["preshapes"].items()
             }
         hand = SalisburyHand(robot.urdf_path, finger_labels(robot))
-        super().__init__(robot, hand, preshapes, position_noise=position_noise, normal_noise=normal_noise, rng=rng)
+        super().__init__(robot, hand, preshapes, position_noise=position_noise, normal_noise=normal_noise, rng=rng,
+                         sensors=sensors)
         self._parked = {name: self._park_configuration(name) for name in self.preshapes}
 
     # ----------------------------------------------------------------- set-up
@@ -192,7 +196,7 @@ class GraspWorld(TrialWorld):
         normal = point - centre
         normal = normal / math.sqrt(float(normal @ normal))
         rot, origin = self.hand.rotation, self.hand.origin
-        reading = self.sensor.sense(finger, rot.T @ (point - origin), rot.T @ normal)
+        reading = self.sensors[finger].sense(finger, rot.T @ (point - origin), rot.T @ normal)
         state.q, state.engaged, state.centre, state.point, state.normal, state.reading = (
             q, True, centre, point, normal, reading
         )

@@ -127,7 +127,7 @@ def model_epoch(task: tuple) -> dict:
     grasp it ended in (a map_tasks task)."""
     world_config, setup, labels, control, timeout, quality = task
     world, kernel = world_config.world(), world_config.kernel()
-    begin_trial(world, setup)
+    begin_trial(world, setup, kernel)
     run = run_to_convergence(world, labels, control, timeout, kernel)
     return {"observations": run.observations, "probes": run.probes, "status": run.status,
             "score": true_score(world, labels, quality.build(kernel))}
@@ -277,7 +277,7 @@ def evaluation_trial(task: tuple) -> dict:
     world = runner.world
     out = {"family": setup.family, "alone": {}}
     for name, labels in runner.labels.items():
-        begin_trial(world, setup)
+        begin_trial(world, setup, runner.kernel)
         run = run_to_convergence(world, labels, params.control.params(), schedule.trials.timeout_probes, runner.kernel)
         out["alone"][name] = {"score": true_score(world, labels, runner.metric), "probes": run.probes}
     learned = runner.episode(setup, QLearner.from_json(learner_json))
@@ -325,7 +325,7 @@ def run(context: RunContext) -> dict:
     """``experiment = "haptic_grasp"``: the three phases, then the summary and figures."""
     schedule, params = context.schedule, context.parameters
     basis = context.kernel.basis(schedule.robot)
-    families = tuple(schedule.objects) or ("cylinder", "rectangular_prism", "triangular_prism")
+    families = tuple(schedule.objects) or tuple(context.kernel.object_families)
     world_config = context.world.config(schedule.robot, schedule.plugins)
     timing = {}
     started = time.perf_counter()

@@ -26,12 +26,13 @@ from pydantic import Field
 from controlbasis import Kernel, hookimpl
 from controlbasis.control import Status
 from controlbasis.errors import ScheduleError
+from controlbasis.engine import TrialEngine
 from controlbasis.experiment import ExperimentSpec, RunContext
 
 from .common import ControlModel, ScoredBy, WorldModel, stats
 from .figures import new_figure, save
 from .haptic import HapticParameters
-from .trials import switch_fingers, trial_rng, true_score
+from .trials import trial_rng, true_score
 
 
 def _learned_policy(params, hand, session, timeout):
@@ -156,7 +157,6 @@ def _save_summary_figure(path, reach_errors_mm, scores, grasp: str) -> None:
 
 
 def run(context: RunContext) -> dict:
-    from ..dart.barrett import BarrettWorld
     from ..dart.bisight import BiSightHead
     from ..dart.camera import Mesh
     from ..dart.wam import WAMArm
@@ -173,16 +173,17 @@ def run(context: RunContext) -> dict:
     world_config = context.world
     arm = WAMArm(str(robot.directory))
     head = BiSightHead(str(robot.parameters.get("head", "bisight")))
-    hand = BarrettWorld(str(robot.parameters.get("hand", "barrett_bh8")), position_noise=world_config.position_noise,
-                        normal_noise=world_config.normal_noise, rng=np.random.default_rng(0))
+    hand = context.kernel.world(str(robot.parameters.get("hand", "barrett_bh8")),  # its robot.toml names the world
+                                position_noise=world_config.position_noise, normal_noise=world_config.normal_noise,
+                                rng=np.random.default_rng(0))
     session = context.kernel.session(schedule)
     timeout = schedule.trials.timeout_probes
     runner, q_table = _learned_policy(params, hand, session, timeout)
-    families = tuple(schedule.objects) or ("cylinder", "rectangular_prism", "triangular_prism")
+    families = tuple(schedule.objects) or tuple(context.kernel.object_families)
     rows = []
     for i in range(schedule.trials.evaluation):
         rng = trial_rng(context.seed, "magilla", i)
-        family, obj, theta_h = _place_object(rng, families, params)
+        family, obj, theta_h = _place_object(context.kernel, rng, families, params)
         session.reset_trial()
         grasp_blocked = grasp.name not in session.enabled_controllers()
         session.activate(reach_name)
@@ -234,12 +235,10 @@ def run(context: RunContext) -> dict:
     }
 
 
-def _place_object(rng: np.random.Generator, families, params: MagillaParameters):
+def _place_object(kernel: Kernel, rng: np.random.Generator, families, params: MagillaParameters):
     """A trial's ``(family, object, theta_h)``: a random object at a random spot of the table."""
-    from ..dart.objects import sample_object
-
     family = families[int(rng.integers(len(families)))]
-    obj = sample_object(family, rng)
+    obj = kernel.sample_object(family, rng)
     pose = obj.pose.copy()
     pose[:2, 3] = rng.uniform(-params.table_half_width, params.table_half_width, 2)
     return family, dataclasses.replace(obj, pose=pose), float(rng.uniform(-math.pi, math.pi))
@@ -248,18 +247,9 @@ def _place_object(rng: np.random.Generator, families, params: MagillaParameters)
 def _grasp_natively(hand, session, grasp, params: MagillaParameters, timeout: int) -> dict:
     """Run *grasp* where the arm put the hand, to convergence or *timeout* probes: the
     trial's ``score``, ``probes`` and ``grasp_status``."""
-    session.activate(grasp.name)
-    status = Status.FAILED
-    if switch_fingers(hand, grasp.labels):
-        controller = Kernel.shared(session.schedule.plugins).controller(grasp, params.control.params())
-        controller.begin()
-        status = Status.RUNNING
-        while status is Status.RUNNING and hand.probes < timeout:
-            status = controller.step(hand).status
-    if status is Status.CONVERGED:
-        session.converged(grasp.name)
-    elif status is Status.FAILED:
-        session.failed(grasp.name)
+    kernel = Kernel.shared(session.schedule.plugins)
+    engine = TrialEngine(kernel, hand, budget=timeout, params=params.control.params(), session=session)
+    status = engine.run(engine.activate(grasp.name)).status
     metric = params.quality.build(Kernel.shared(session.schedule.plugins))
     return {"score": true_score(hand, grasp.labels, metric), "probes": hand.probes,
             "grasp_status": status.value if status is not Status.RUNNING else "timeout"}

@@ -38,7 +38,7 @@ def native_trial(task: tuple) -> dict:
     study = {str(b): kernel.grasp_metric("mu0", {"beta": b}) for b in betas}
     out = {"family": setup.family, "controllers": {}}
     for name, labels in controllers:
-        begin_trial(world, setup)
+        begin_trial(world, setup, kernel)
         run = run_to_convergence(world, labels, control, timeout, kernel)
         out["controllers"][name] = {
             "status": run.status,
@@ -65,7 +65,7 @@ def run(context: RunContext) -> dict:
     basis = context.kernel.basis(schedule.robot)
     controllers = [(c.name, c.labels) for c in basis]
     world_config = context.world.config(schedule.robot, schedule.plugins)
-    families = tuple(schedule.objects) or ("cylinder", "rectangular_prism", "triangular_prism")
+    families = tuple(schedule.objects) or tuple(context.kernel.object_families)
     betas = tuple(sorted(set(params.beta_study)))
     trial_setups = setups(context.seed, "native", schedule.trials.evaluation, families)
     results = run_trials(context, world_config, trial_setups, controllers, params.control.params(), betas)

@@ -15,14 +15,15 @@ import dataclasses
 from collections.abc import Container
 from dataclasses import dataclass, field
 
-from controlbasis.control import Controller, Status
+from controlbasis.control import Status
+from controlbasis.engine import Activation, TrialEngine
 from controlbasis.kernel import Kernel, Session
 from controlbasis.learning.qlearning import QLearner, canonical_key
 
 from ..grasp.controller import ControllerParams
 from ..haptic.membership import MembershipEstimator
 from ..haptic.models import ModelSet
-from .trials import TrialSetup, begin_trial, sensed_score, switch_fingers, true_score
+from .trials import TrialSetup, begin_trial, sensed_score, true_score
 
 TERMINATE = "terminate"
 START = ("start",)
@@ -49,15 +50,21 @@ class Episode:
 
 @dataclass
 class _Activation:
-    """One activation of a controller within an episode."""
+    """One activation of a controller within an episode: the engine's, and its haptic state."""
 
-    name: str
-    controller: Controller
+    run: Activation
     estimator: MembershipEstimator | None
-    status: Status
     pattern: frozenset[int] = frozenset()
     #: its membership patterns in order (a list the episode's ``patterns`` shares)
     sequence: list[list[int]] = field(default_factory=list)
+
+    @property
+    def name(self) -> str:
+        return self.run.name
+
+    @property
+    def status(self) -> Status:
+        return self.run.status
 
 
 class HapticPolicyRunner:
@@ -70,6 +77,7 @@ class HapticPolicyRunner:
         among the controllers *models* describe."""
         self.world, self.session, self.control = world, session, control
         self.kernel = Kernel.shared(session.schedule.plugins)  # the control laws of the basis
+        self.engine = TrialEngine(self.kernel, world, budget=timeout, params=control, session=session)
         self.decide_on_pattern = decide_on_pattern
         self.metric, self.timeout = metric, timeout  # the grasp metric: terminal scores and rewards
         self.labels = {c.name: c.labels for c in session.basis if c.name in models.controllers}
@@ -92,8 +100,9 @@ class HapticPolicyRunner:
             session.reset_trial()
             if theta_h is not None:
                 setup = dataclasses.replace(setup, theta_h=float(theta_h))
-            begin_trial(world, setup)
-        start = world.probes
+            begin_trial(world, setup, self.kernel)
+        engine = self.engine
+        engine.begin()
 
         def choose(state, actions):
             if learn:
@@ -124,15 +133,15 @@ class HapticPolicyRunner:
                 run = self._activate(action)
                 used.append(action)
                 patterns.append((action, run.sequence))
-            self._run_to_decision(run, start)
+            self._run_to_decision(run)
             next_state = haptic_state(run.name, run.pattern, run.status.value)
             # The budget is in probes; a policy that only switches between controllers
             # that cannot be placed spends none, so decisions are capped too.
-            if world.probes - start >= self.timeout or decisions >= 2 * self.timeout:
+            if engine.exhausted or decisions >= 2 * self.timeout:
                 score = self.score(run.name)
                 if learn:
                     backup(state, action, score, next_state, [], True)
-                return Episode(score, world.probes - start, decisions, used, patterns)
+                return Episode(score, engine.spent, decisions, used, patterns)
             keep = [run.name] if run.status is Status.RUNNING else []
             switch = [c for c in self._choices() if c != run.name]
             next_actions = keep + switch + [TERMINATE]
@@ -144,37 +153,29 @@ class HapticPolicyRunner:
                 score = self.score(run.name)
                 if learn:
                     backup(state, action, score, state, [], True)
-                return Episode(score, world.probes - start, decisions, used, patterns)
+                return Episode(score, engine.spent, decisions, used, patterns)
 
     def _activate(self, name: str) -> _Activation:
         """Start controller *name* in the session and place its fingers."""
-        self.session.activate(name)
         estimator = self.estimators.get(name)
         if estimator is not None:
             estimator.reset()
-        controller = self.kernel.controller(self.session.basis[name], self.control)
-        controller.begin()
-        placed = switch_fingers(self.world, self.labels[name])
-        return _Activation(name, controller, estimator, Status.RUNNING if placed else Status.FAILED)
+        return _Activation(self.engine.activate(name), estimator)
 
-    def _run_to_decision(self, run: _Activation, start: int) -> None:
-        """Step *run* until a decision point (its pattern changes, with ``decide_on_pattern``;
-        it stops) or the budget counted from probe *start* ends; report a stop to the session."""
-        world = self.world
-        while run.status is Status.RUNNING and world.probes - start < self.timeout:
-            seen = len(run.controller.observations)
-            run.status = run.controller.step(world).status
-            if run.estimator is not None and len(run.controller.observations) > seen:
-                q = run.estimator.update(run.controller.observations[-1])
-                if q and q != run.pattern:
-                    run.pattern = q
-                    run.sequence.append(sorted(q))
-                    if run.status is Status.RUNNING and self.decide_on_pattern:
-                        break
-        if run.status is Status.CONVERGED:
-            self.session.converged(run.name)
-        elif run.status is Status.FAILED and self.session.running == run.name:
-            self.session.failed(run.name)
+    def _run_to_decision(self, activation: _Activation) -> None:
+        """Run *activation* to a decision point: its pattern changes (with
+        ``decide_on_pattern``), it stops, or the trial's budget ends."""
+        estimator = activation.estimator
+
+        def decide(observation) -> bool:
+            q = estimator.update(observation)
+            if q and q != activation.pattern:
+                activation.pattern = q
+                activation.sequence.append(sorted(q))
+                return self.decide_on_pattern
+            return False
+
+        self.engine.run(activation.run, decide if estimator is not None else None)
 
     def replay(self, learner: QLearner, controller: str, observations, status: str, score: float) -> None:
         """Back up one episode that ran *controller* alone from the start (a model-building
@@ -212,42 +213,28 @@ class HapticPolicyRunner:
         status)`` (as :func:`canonical_key`) is one of them: the same policy, told only
         what the learned policy is told. *visited*, a list, receives
         ``(state key, true score > pass_score)`` after every controller."""
-        world, session = self.world, self.session
-        session.reset_trial()
-        begin_trial(world, setup)
-        start, used = world.probes, []
+        engine = self.engine
+        self.session.reset_trial()
+        begin_trial(self.world, setup, self.kernel)
+        engine.begin()
+        used = []
         haptic = stop_states is not None or visited is not None
         for name in order:
-            if world.probes - start >= self.timeout:
+            if engine.exhausted:
                 break
-            session.activate(name)
             used.append(name)
-            observations = []
-            placed = switch_fingers(world, self.labels[name])
-            if not placed:
-                session.failed(name)
-                status = Status.FAILED
-            else:
-                controller = self.kernel.controller(self.session.basis[name], self.control)
-                controller.begin()
-                status = Status.RUNNING
-                while status is Status.RUNNING and world.probes - start < self.timeout:
-                    status = controller.step(world).status
-                observations = controller.observations
-                if status is Status.CONVERGED:
-                    session.converged(name)
-                elif status is Status.FAILED:
-                    session.failed(name)
+            run = engine.run(engine.activate(name))
             if not haptic:
-                if placed and sensed_score(world, self.labels[name], self.metric) > pass_score:
+                if run.placed and sensed_score(self.world, self.labels[name], self.metric) > pass_score:
                     break
                 continue
-            state = canonical_key(haptic_state(name, self._final_pattern(name, observations), status.value))
+            final = self._final_pattern(name, run.observations)
+            state = canonical_key(haptic_state(name, final, run.status.value))
             if visited is not None:
                 visited.append((state, self.score(name) > pass_score))
             if stop_states is not None and state in stop_states:
                 break
-        return Episode(self.score(used[-1]), world.probes - start, len(used), used)
+        return Episode(self.score(used[-1]), engine.spent, len(used), used)
 
 
 def stop_states_of(visited: list[tuple[str, bool]]) -> frozenset[str]:

@@ -114,27 +114,25 @@ def compound_trial(task: tuple) -> dict:
     (schedule, world_config, models_path, haptic, q_json, learner_path, camera, setup, names, seed) = task
     from controlbasis.learning.qlearning import QLearner
 
-    from ..dart.objects import sample_object
-
     runner = _runner(schedule, world_config, _models_cached(models_path), haptic)
     if learner_path not in _VISUAL_LEARNERS:
         _VISUAL_LEARNERS[learner_path] = load_learner(learner_path, np.random.default_rng(0))
     visual_learner = _VISUAL_LEARNERS[learner_path]
     q = QLearner.from_json(q_json)
     world, control, timeout = runner.world, haptic.control.params(), schedule.trials.timeout_probes
-    image = object_image(sample_object(setup.family, setup.rng()), camera,
+    image = object_image(runner.kernel.sample_object(setup.family, setup.rng()), camera,
                          trial_rng(seed, f"{setup.phase}/image", setup.index))
     recommended = recommend_grasp(visual_learner, image, camera)
     out = {"family": setup.family, "recommended": recommended is not None}
 
     native = names[int(trial_rng(seed, "compound/native-choice", setup.index).integers(len(names)))]
-    begin_trial(world, setup)
+    begin_trial(world, setup, runner.kernel)
     run = run_to_convergence(world, runner.labels[native], control, timeout, runner.kernel)
     out["native"] = {"score": true_score(world, runner.labels[native], runner.metric), "probes": run.probes}
     episode = runner.episode(setup, q)
     out["learned"] = {"score": episode.score, "probes": episode.probes}
     labels, yaw = (("T", "1"), setup.theta_h) if recommended is None else (recommended[0], recommended[1])
-    begin_trial(world, setup)
+    begin_trial(world, setup, runner.kernel)
     world.reset(world.object, yaw)
     run = run_to_convergence(world, labels, control, timeout, runner.kernel)
     out["visual"] = {"score": true_score(world, labels, runner.metric), "probes": run.probes}
@@ -151,7 +149,7 @@ def run(context: RunContext) -> dict:
     schedule, params = context.schedule, context.parameters
     kernel = context.kernel
     basis = kernel.basis(schedule.robot)
-    families = tuple(schedule.objects) or ("cylinder", "rectangular_prism", "triangular_prism")
+    families = tuple(schedule.objects) or tuple(context.kernel.object_families)
     world_config = context.world.config(schedule.robot, schedule.plugins)
     session = kernel.session(schedule)
     stages = StageLog(context, session)

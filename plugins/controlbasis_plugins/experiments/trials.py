@@ -16,6 +16,7 @@ import numpy as np
 
 from controlbasis import Kernel
 from controlbasis.control import Status
+from controlbasis.engine import TrialEngine
 from controlbasis.resources import ControllerSpec
 
 _WORLDS: dict[tuple, object] = {}
@@ -78,12 +79,11 @@ def setups(seed: int, phase: str, n: int, families: tuple[str, ...], family: str
     return out
 
 
-def begin_trial(world, setup: TrialSetup) -> np.random.Generator:
-    """Reset *world* for *setup*: sample the object, reseed the sensor; returns the trial rng."""
-    from ..dart.objects import sample_object
-
+def begin_trial(world, setup: TrialSetup, kernel: Kernel | None = None) -> np.random.Generator:
+    """Reset *world* for *setup*: sample the object (from the family *kernel*'s plugins
+    contribute; default this process's built-ins), reseed the sensor; returns the trial rng."""
     rng = setup.rng()
-    obj = sample_object(setup.family, rng)
+    obj = (kernel or Kernel.shared()).sample_object(setup.family, rng)
     world.reseed(rng)
     world.reset(obj, setup.theta_h)
     return rng
@@ -111,17 +111,6 @@ def sensed_score(world, fingers, metric) -> float:
     return metric.score(metric.value(np.array([r.position for r in readings]), np.array([r.normal for r in readings])))
 
 
-def switch_fingers(world, labels: tuple[str, ...]) -> bool:
-    """Release the engaged fingers not in *labels*, place the missing ones; True if all touch."""
-    engaged = set(world.engaged)
-    missing = [f for f in labels if f not in engaged]
-    if missing:
-        world.place(missing)
-    for f in sorted(engaged - set(labels)):
-        world.release(f)
-    return all(world.read(f).in_contact for f in labels)
-
-
 @dataclass
 class ControllerRun:
     """The outcome of running one controller until it stopped."""
@@ -134,7 +123,8 @@ class ControllerRun:
 
 def run_to_convergence(world, controller: ControllerSpec | tuple[str, ...], control, probe_budget: int,
                        kernel: Kernel | None = None) -> ControllerRun:
-    """Place *controller*'s fingers and run it until it converges, fails or the budget ends.
+    """Place *controller*'s fingers and run it, unsupervised, until it converges, fails or
+    *probe_budget* probes are spent (status ``"timeout"``).
 
     *controller* is an entry of the robot's basis, or the labels of the fingers it binds
     (looked up in the basis of ``world.robot``); *kernel* (default: this process's
@@ -142,16 +132,10 @@ def run_to_convergence(world, controller: ControllerSpec | tuple[str, ...], cont
     kernel = kernel or Kernel.shared()
     if not isinstance(controller, ControllerSpec):
         controller = controller_binding(kernel, world.robot, controller)
-    start = world.probes
-    if not switch_fingers(world, controller.labels):
-        return ControllerRun(controller.name, Status.FAILED.value, 0)
-    running = kernel.controller(controller, control)
-    running.begin()
-    status = Status.RUNNING
-    while status is Status.RUNNING and world.probes - start < probe_budget:
-        status = running.step(world).status
-    return ControllerRun(controller.name, status.value if status is not Status.RUNNING else "timeout",
-                         world.probes - start, running.observations)
+    engine = TrialEngine(kernel, world, budget=probe_budget, params=control)
+    run = engine.run(engine.activate(controller))
+    status = "timeout" if run.status is Status.RUNNING else run.status.value
+    return ControllerRun(controller.name, status, engine.spent, run.observations)
 
 
 _BINDINGS: dict[tuple, ControllerSpec] = {}

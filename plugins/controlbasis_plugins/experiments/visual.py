@@ -193,7 +193,7 @@ def grasp_trial(task: tuple) -> dict:
     metric = quality.build(world_config.kernel())
     out = {}
     for name, labels, yaw in conditions:
-        begin_trial(world, setup)  # the same tactile noise stream for every condition
+        begin_trial(world, setup, world_config.kernel())  # the same tactile noise stream for every condition
         world.reset(obj, yaw)
         run = run_to_convergence(world, labels, control, timeout, world_config.kernel())
         out[name] = {"score": true_score(world, labels, metric), "probes": run.probes,

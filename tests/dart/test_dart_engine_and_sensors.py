@@ -1,0 +1,146 @@
+"""The trial engine runs a composed controller under a session; a sensor type's build is what a
+world reads its contacts through; object families sample through the kernel."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+from controlbasis import Kernel, hookimpl
+from controlbasis.contact import ContactReading
+from controlbasis.control import Status
+from controlbasis.engine import TrialEngine
+from controlbasis.paths import robots_dir
+from controlbasis.resources import ResourceType
+from controlbasis.schedule import load_schedule
+from controlbasis_plugins.dart.objects import sample_object
+from controlbasis_plugins.dart.world import GraspWorld
+
+
+@pytest.fixture(scope="module")
+def setting():
+    kernel = Kernel.shared()
+    schedule = load_schedule("haptic_grasp")
+    world = kernel.world("salisbury", position_noise=0.0005, normal_noise=0.02, rng=np.random.default_rng(0))
+    return kernel, schedule, world
+
+
+def _begin(world, seed=3):
+    world.reseed(np.random.default_rng(seed))
+    world.reset(sample_object("rectangular_prism", np.random.default_rng(seed)), 0.3)
+
+
+def test_the_engine_runs_a_controller_to_convergence_and_reports_it(setting):
+    kernel, schedule, world = setting
+    session = kernel.session(schedule)
+    engine = TrialEngine(kernel, world, budget=50, session=session)
+    _begin(world)
+    engine.begin()
+    run = engine.run(engine.activate("grasp(T,1)"))
+    assert run.placed and run.status is Status.CONVERGED
+    assert session.log[-2:] == ["start:grasp(T,1)", "converged:grasp(T,1)"]
+    assert engine.spent == world.probes and 0 < engine.spent <= 50
+    assert len(run.observations) > 0
+
+
+def test_the_budget_and_a_decision_stop_a_running_controller(setting):
+    kernel, schedule, world = setting
+    engine = TrialEngine(kernel, world, budget=2, session=kernel.session(schedule))
+    _begin(world)
+    engine.begin()
+    run = engine.run(engine.activate("grasp(T,1,2)"))
+    assert run.status is Status.RUNNING and engine.spent == 2 and engine.exhausted
+
+    seen = []
+    engine = TrialEngine(kernel, world, budget=50, session=kernel.session(schedule))
+    _begin(world)
+    engine.begin()
+    run = engine.run(engine.activate("grasp(T,1,2)"), decide=lambda o: seen.append(o) or True)
+    assert run.status is Status.RUNNING and len(seen) == 1 == len(run.observations)
+    engine.run(run)  # continues where it stopped
+    assert run.status is not Status.RUNNING or engine.exhausted
+
+
+def test_the_engine_refuses_what_the_supervisor_disables(setting):
+    from controlbasis.errors import SupervisorError
+
+    kernel, schedule, world = setting
+    session = kernel.session(schedule)
+    engine = TrialEngine(kernel, world, budget=50, session=session)
+    _begin(world)
+    engine.activate("grasp(T,1)")
+    with pytest.raises(SupervisorError, match="already running"):
+        engine.activate("grasp(T,1)")
+
+
+class _MarkedSensor:
+    """Reports every contact 1 cm higher than it is, and counts its readings."""
+
+    def __init__(self, sensor, rng, **noise):
+        self.offset = float(sensor.parameters["offset"])
+        self.noise = noise
+        self.count = 0
+
+    def sense(self, finger, position, normal):
+        self.count += 1
+        return ContactReading(finger, True, np.asarray(position) + [0.0, 0.0, self.offset], np.asarray(normal))
+
+
+class _SensorPlugin:
+    built: list = []
+
+    @hookimpl
+    def cb_resource_types(self):
+        def build(sensor, rng, **noise):
+            made = _MarkedSensor(sensor, rng, **noise)
+            self.built.append(made)
+            return made
+        return [ResourceType("marked_contact", "sensor", "a contact sensor 1 cm off", build=build)]
+
+
+def test_a_world_reads_through_the_sensor_its_robot_names(tmp_path):
+    folder = tmp_path / "marked"
+    shutil.copytree(robots_dir() / "salisbury", folder)
+    toml = (folder / "robot.toml").read_text()
+    toml = toml.replace('name = "salisbury"', 'name = "marked"')
+    toml = toml.replace('name = "tactile_1"\ntype = "contact"', 'name = "tactile_1"\ntype = "marked_contact"\n'
+                        'parameters = { offset = 0.01 }')
+    (folder / "robot.toml").write_text(toml)
+    plugin = _SensorPlugin()
+    kernel = Kernel([plugin])
+    world = kernel.world(str(folder), position_noise=0.0, normal_noise=0.0, rng=np.random.default_rng(0))
+    _begin(world)
+    world.place(["T", "1"])
+    truth = GraspWorld(str(folder), position_noise=0.0, normal_noise=0.0, rng=np.random.default_rng(0))
+    _begin(truth)
+    truth.place(["T", "1"])  # built without the kernel: every finger reads the tactile sensor
+    assert plugin.built and plugin.built[-1].noise == {"position_noise": 0.0, "normal_noise": 0.0}
+    assert plugin.built[-1].count >= 1
+    np.testing.assert_allclose(world.read("1").position, truth.read("1").position + [0, 0, 0.01])
+    np.testing.assert_allclose(world.read("T").position, truth.read("T").position)
+
+
+def test_the_built_in_contact_sensor_binding_draws_what_the_world_drew_alone():
+    kernel = Kernel.shared()
+    bound = kernel.world("salisbury", position_noise=0.0005, normal_noise=0.02, rng=np.random.default_rng(0))
+    alone = GraspWorld("salisbury", position_noise=0.0005, normal_noise=0.02, rng=np.random.default_rng(0))
+    for world in (bound, alone):
+        _begin(world, seed=8)
+        world.place(["T", "1", "2"])
+    for finger in ("T", "1", "2"):
+        assert np.array_equal(bound.read(finger).position, alone.read(finger).position)
+        assert np.array_equal(bound.read(finger).normal, alone.read(finger).normal)
+
+
+def test_object_families_come_from_the_plugins():
+    kernel = Kernel.shared()
+    assert list(kernel.object_families) == ["cylinder", "rectangular_prism", "triangular_prism"]
+    a = kernel.sample_object("triangular_prism", np.random.default_rng(5))
+    b = sample_object("triangular_prism", np.random.default_rng(5))
+    assert np.array_equal(a.polygon, b.polygon) and a.dimensions == b.dimensions
+    from controlbasis.errors import ScheduleError
+
+    with pytest.raises(ScheduleError, match="did you mean 'cylinder'"):
+        kernel.sample_object("cylindre", np.random.default_rng(0))
