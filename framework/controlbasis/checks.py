@@ -1,8 +1,9 @@
 """``check_plugin`` and the behaviour checkers: let plugin authors check their plugin the way
 the kernel will use it.
 
-``check_world``, ``check_controller`` and ``check_grasp_metric`` run what a plugin
-contributes against its contract; CI runs them over every built-in.
+``check_world``, ``check_controller``, ``check_grasp_metric``, ``check_haptic_model_family``
+and ``check_learner`` run what a plugin contributes against its contract; CI runs them over
+every built-in.
 
 In the spirit of Gymnasium's ``check_env``: register the plugin in a fresh manager (with
 the built-ins, so cross-references resolve), call every collecting hook it implements and
@@ -20,7 +21,9 @@ from .contact import ContactReading, ContactWorld, ProbeOutcome, ProbeResult, Wo
 from .control import Controller, Status, StepResult
 from .errors import PluginError
 from .experiment import BenchmarkSpec, ExperimentSpec
+from .haptics import HapticModelFamilySpec, HapticModelSet, HapticTracker
 from .kernel import Kernel
+from .learning.spec import Learner, LearnerSpec
 from .quality import GraspMetric, GraspMetricSpec
 from .resources import PotentialSpec, ResourceType
 
@@ -32,6 +35,8 @@ _EXPECTED = {
     "cb_object_families": str,
     "cb_worlds": WorldSpec,
     "cb_grasp_metrics": GraspMetricSpec,
+    "cb_haptic_models": HapticModelFamilySpec,
+    "cb_learners": LearnerSpec,
 }
 
 
@@ -61,6 +66,11 @@ def check_plugin(plugin: str | ModuleType | object, *, with_builtins: bool = Tru
         impl = next(i for i in manager.hook.cb_grasp_metrics.get_hookimpls() if i.plugin is registered)
         for spec in impl.function():
             check_grasp_metric(spec.build(spec.parameters()))
+    for hook, check in (("cb_haptic_models", check_haptic_model_family), ("cb_learners", check_learner)):
+        if hook in implemented:  # each family / algorithm with its defaults, on synthetic data
+            impl = next(i for i in getattr(manager.hook, hook).get_hookimpls() if i.plugin is registered)
+            for spec in impl.function():
+                check(spec)
     # Cross-references: every potential's resource types must be declared by someone.
     types = kernel.resource_types
     for potential in kernel.potentials:
@@ -217,3 +227,185 @@ def check_grasp_metric(metric: Any) -> None:
             raise PluginError(f"metric {name}: a {label} grasp must give worst, not raise {exc!r}") from None
         if not (value == metric.worst or (math.isnan(value) and math.isnan(metric.worst))) or metric.score(value) != 0.0:
             raise PluginError(f"metric {name}: a {label} grasp must give worst ({metric.worst}) and score 0")
+
+
+def _synthetic_epochs(seed: int) -> tuple[dict, dict]:
+    """Epochs ``[eps, eps_dot]`` of two controllers: noisy geometric convergence at a few
+    rates and equilibria, an epoch of one probe and an empty one; tags parallel."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    datasets: dict[str, list] = {"grasp(A)": [], "grasp(B)": []}
+    tags: dict[str, list] = {"grasp(A)": [], "grasp(B)": []}
+    for controller, rates in (("grasp(A)", (0.5, 0.5, 0.2, 0.2, 0.8)), ("grasp(B)", (0.3, 0.6))):
+        for i, rate in enumerate(rates):
+            eps = [1.0 + 0.5 * rng.random()]
+            eps0 = 0.05 + 0.3 * (i % 2)
+            for _ in range(8):
+                eps.append(eps[-1] - rate * (eps[-1] - eps0) + 0.002 * rng.standard_normal())
+            eps = np.asarray(eps)
+            datasets[controller].append(np.column_stack([eps[:-1], np.diff(eps)]))
+            tags[controller].append("box" if i % 2 else "cylinder")
+    datasets["grasp(B)"] += [np.array([[0.4, 0.0]]), np.empty((0, 2))]
+    tags["grasp(B)"] += ["box", "cylinder"]
+    return datasets, tags
+
+
+def check_haptic_model_family(spec: HapticModelFamilySpec, parameters: Any = None, seed: int = 0) -> None:
+    """Check a :class:`~controlbasis.haptics.HapticModelFamilySpec` on synthetic epochs of two
+    controllers (*parameters*: a dict or the spec's model; ``None``: its defaults): ``fit``
+    is deterministic and gives a :class:`~controlbasis.haptics.HapticModelSet` of this
+    family with sorted ``controllers`` and integer ``counts()``; ``to_dict()`` survives
+    JSON and ``load`` gives the same set back; malformed data is a ModelError; every
+    tracker's patterns are frozensets of non-negative ints, the same after ``reset()``
+    and from the reloaded set."""
+    import json
+
+    from .errors import ModelError
+
+    if not isinstance(spec, HapticModelFamilySpec):
+        raise PluginError(f"haptic model family {spec!r}: not a HapticModelFamilySpec")
+    name = spec.name
+    if not isinstance(parameters, spec.parameters):
+        parameters = spec.parameters(**dict(parameters or {}))
+    datasets, tags = _synthetic_epochs(seed)
+    models = spec.fit(datasets, tags, parameters)
+    if not isinstance(models, HapticModelSet):
+        raise PluginError(f"haptic model family {name}: fit returned {type(models).__name__}, not a HapticModelSet "
+                          "(family, controllers, counts, to_dict, tracker)")
+    if models.family != name:
+        raise PluginError(f"haptic model family {name}: its model set says family {models.family!r}")
+    if list(models.controllers) != sorted(datasets):
+        raise PluginError(f"haptic model family {name}: controllers {models.controllers!r}, expected the sorted "
+                          f"controllers with data {sorted(datasets)}")
+    counts = models.counts()
+    for key in ("datasets", "fitted", "retained"):
+        if isinstance(counts.get(key), bool) or not isinstance(counts.get(key), int):
+            raise PluginError(f"haptic model family {name}: counts()[{key!r}] must be an int, got {counts.get(key)!r}")
+    if counts["datasets"] != sum(len(e) for e in datasets.values()):
+        raise PluginError(f"haptic model family {name}: counts()['datasets'] is {counts['datasets']}, not the "
+                          f"{sum(len(e) for e in datasets.values())} epochs fitted on")
+    if set(counts.get("per_controller", {})) != set(datasets):
+        raise PluginError(f"haptic model family {name}: counts()['per_controller'] must name every controller")
+    data = models.to_dict()
+    try:
+        text = json.dumps(data, allow_nan=False, sort_keys=True)
+    except (TypeError, ValueError) as exc:
+        raise PluginError(f"haptic model family {name}: to_dict() is not JSON: {exc}") from None
+    if data.get("family") != name:
+        raise PluginError(f"haptic model family {name}: to_dict() must record \"family\": {name!r}")
+    if json.dumps(spec.fit(datasets, tags, parameters).to_dict(), sort_keys=True) != text:
+        raise PluginError(f"haptic model family {name}: fit on the same epochs gave another model set")
+    loaded = spec.load(json.loads(text), "check")
+    if json.dumps(loaded.to_dict(), sort_keys=True) != text:
+        raise PluginError(f"haptic model family {name}: load(to_dict()) is not the set it was saved from")
+    for bad in ({"family": name}, {**json.loads(text), "family": 3}):
+        try:
+            spec.load(bad, "check")
+        except ModelError:
+            continue
+        except Exception as exc:  # noqa: BLE001 - the contract is ModelError
+            raise PluginError(f"haptic model family {name}: malformed data must raise ModelError, not {exc!r}") from None
+        raise PluginError(f"haptic model family {name}: load accepted malformed data {bad!r}")
+    for controller in models.controllers:
+        trackers = [models.tracker(controller, parameters), loaded.tracker(controller, parameters)]
+        if trackers[0] is None:
+            continue
+        for tracker in trackers:
+            if not isinstance(tracker, HapticTracker):
+                raise PluginError(f"haptic model family {name}: tracker of {controller} is not a HapticTracker "
+                                  "(reset, update)")
+        runs = []
+        for tracker in (trackers[0], trackers[0], trackers[1]):
+            tracker.reset()
+            patterns = [tracker.update(o) for epoch in datasets[controller] for o in epoch]
+            for q in patterns:
+                if not isinstance(q, frozenset) or not all(isinstance(k, int) and not isinstance(k, bool) and k >= 0
+                                                           for k in q):
+                    raise PluginError(f"haptic model family {name}: tracker of {controller} returned {q!r}, not a "
+                                      "frozenset of non-negative ints")
+            runs.append(patterns)
+        if runs[0] != runs[1]:
+            raise PluginError(f"haptic model family {name}: tracker of {controller} gave other patterns after reset()")
+        if runs[0] != runs[2]:
+            raise PluginError(f"haptic model family {name}: the reloaded set's tracker of {controller} disagrees")
+
+
+def check_learner(spec: LearnerSpec, parameters: Any = None, seed: int = 0, episodes: int = 60) -> None:
+    """Check a :class:`~controlbasis.learning.spec.LearnerSpec` on a small episodic task (three
+    states in a row, actions ``left``/``right``/``stop``, reward 1 for stopping at the right
+    end): choices are among the actions offered and repeat with the same generator;
+    ``to_dict()`` survives JSON and ``from_dict`` gives a learner that saves the same and
+    chooses the same; malformed data is a ModelError."""
+    import json
+
+    import numpy as np
+
+    from .errors import ModelError
+
+    if not isinstance(spec, LearnerSpec):
+        raise PluginError(f"learning algorithm {spec!r}: not a LearnerSpec")
+    name = spec.name
+    if not isinstance(parameters, spec.parameters):
+        parameters = spec.parameters(**dict(parameters or {}))
+
+    def train(learner) -> None:
+        rng = np.random.default_rng(seed)
+        for trial in range(episodes):
+            state, transitions = ("start",), []
+            for step in range(6):
+                actions = ["left", "right", "stop"]
+                action = learner.choose(state, actions, rng, trial)
+                if action not in actions:
+                    raise PluginError(f"learning algorithm {name}: choose returned {action!r}, not one of {actions}")
+                position = 0 if state == ("start",) else state[1]
+                if action == "stop" or step == 5:
+                    transition = (state, action, float(action == "stop" and position == 2), state, [], True)
+                else:
+                    nxt = ("at", min(2, max(0, position + (1 if action == "right" else -1))))
+                    transition = (state, action, 0.0, nxt, actions, False)
+                if learner.trace_decay > 0:
+                    transitions.append(transition)
+                    if transition[-1]:
+                        learner.update_episode(transitions)
+                else:
+                    learner.update(*transition)
+                if transition[-1]:
+                    break
+                state = transition[3]
+
+    learner = spec.build(parameters)
+    if not isinstance(learner, Learner):
+        raise PluginError(f"learning algorithm {name}: build returned {type(learner).__name__}, not a Learner "
+                          "(choose, greedy, has_state, update, update_episode, trace_decay, to_dict)")
+    train(learner)
+    twin = spec.build(parameters)
+    train(twin)
+    try:
+        text = json.dumps(learner.to_dict(), allow_nan=False, sort_keys=True)
+    except (TypeError, ValueError) as exc:
+        raise PluginError(f"learning algorithm {name}: to_dict() is not JSON: {exc}") from None
+    if json.dumps(twin.to_dict(), sort_keys=True) != text:
+        raise PluginError(f"learning algorithm {name}: the same episodes and generator gave another learner")
+    restored = spec.from_dict(json.loads(text), "check")
+    if json.dumps(restored.to_dict(), sort_keys=True) != text:
+        raise PluginError(f"learning algorithm {name}: from_dict(to_dict()) does not save the same")
+    actions = ["left", "right", "stop"]
+    for state in (("start",), ("at", 1), ("at", 2), ("never", 0)):
+        if restored.has_state(state) != learner.has_state(state):
+            raise PluginError(f"learning algorithm {name}: the restored learner forgot whether it saw {state!r}")
+        if restored.greedy(state, actions) != learner.greedy(state, actions):
+            raise PluginError(f"learning algorithm {name}: the restored learner's greedy action of {state!r} differs")
+        a, b = (x.choose(state, actions, np.random.default_rng(seed + 1), 0) for x in (learner, restored))
+        if a != b:
+            raise PluginError(f"learning algorithm {name}: the restored learner chooses otherwise in {state!r}")
+    if not learner.has_state(("start",)):
+        raise PluginError(f"learning algorithm {name}: has_state is false for the start state it updated")
+    for bad in (None, {"format": "not a checkpoint"}):
+        try:
+            spec.from_dict(bad, "check")
+        except ModelError:
+            continue
+        except Exception as exc:  # noqa: BLE001 - the contract is ModelError
+            raise PluginError(f"learning algorithm {name}: malformed data must raise ModelError, not {exc!r}") from None
+        raise PluginError(f"learning algorithm {name}: from_dict accepted malformed data {bad!r}")

@@ -27,7 +27,9 @@ if TYPE_CHECKING:
 
     from .contact import WorldSpec
     from .experiment import BenchmarkSpec, ExperimentSpec
+    from .haptics import HapticModelFamilySpec
     from .kernel import Kernel
+    from .learning.spec import LearnerSpec
     from .quality import GraspMetricSpec
     from .resources import PotentialSpec, ResourceType
 
@@ -92,6 +94,41 @@ def cb_grasp_metrics() -> list[GraspMetricSpec]:
     :func:`~controlbasis.checks.check_grasp_metric` tests a metric's contract.
 
     :return: a list of :class:`~controlbasis.quality.GraspMetricSpec`.
+    """
+
+
+@hookspec
+def cb_haptic_models() -> list[HapticModelFamilySpec]:
+    """Contribute haptic model families: how a controller's dynamics become haptic categories.
+
+    A schedule selects one in ``[parameters] haptic_models = { family = "NAME", ... }`` (the
+    family's own keys, validated by the spec's ``parameters`` model). The family's ``fit``
+    receives every controller's model-building epochs, each an array ``(n, 2)`` of
+    observations ``[eps, eps_dot]`` (the squared wrench residual at a probe, dimensionless,
+    and its change per probe), and returns a model set; the set builds per controller a
+    tracker whose ``update(observation)`` returns the membership pattern, a
+    ``frozenset[int]`` of category indices, the haptic state the policy learns over. A set
+    saves as JSON naming its family (:meth:`~controlbasis.Kernel.load_haptic_models` reads
+    it through that family). The haptic plugin contributes ``linear_dynamics`` (paper 4.2).
+    :func:`~controlbasis.checks.check_haptic_model_family` tests a family's contract.
+
+    :return: a list of :class:`~controlbasis.haptics.HapticModelFamilySpec`.
+    """
+
+
+@hookspec
+def cb_learners() -> list[LearnerSpec]:
+    """Contribute learning algorithms of the switching policy.
+
+    A schedule selects one in ``[learning] algorithm = "NAME"`` beside the algorithm's keys
+    (validated by the spec's ``parameters`` model); the experiments build it with
+    :meth:`~controlbasis.Kernel.learner` and rebuild it from a checkpoint (its ``to_dict()``)
+    with :meth:`~controlbasis.Kernel.load_learner`. States are hashable, rewards the grasp
+    metric's scores in [0, 1]. Not the ``learners`` of a stage (DEDS learning events such as
+    ``policy``). The experiments plugin contributes ``q_learning`` (tabular, Boltzmann
+    exploration). :func:`~controlbasis.checks.check_learner` tests a learner's contract.
+
+    :return: a list of :class:`~controlbasis.learning.spec.LearnerSpec`.
     """
 
 

@@ -26,8 +26,11 @@ from pydantic import BaseModel
 
 from .contact import ContactWorld, WorldSpec
 from .control import Controller
-from .errors import ControlBasisError, PluginError, RobotError, ScheduleError, SupervisorError, unknown_name
+from .errors import (ControlBasisError, ModelError, PluginError, RobotError, ScheduleError, SupervisorError,
+                     unknown_name)
 from .experiment import BenchmarkSpec, ExperimentSpec
+from .haptics import HapticModelFamilySpec, HapticModelSet, family_of
+from .learning.spec import Learner, LearnerSpec
 from .plugins import PluginManager, create_plugin_manager
 from .quality import GraspMetric, GraspMetricSpec
 from .resources import ControlBasis, ControllerSpec, PotentialSpec, ResourceType, compose_basis
@@ -131,6 +134,15 @@ class Kernel:
         return {m.name: m for m in _collect(self.hook.cb_grasp_metrics(), "grasp metric")}
 
     @property
+    def haptic_model_families(self) -> dict[str, HapticModelFamilySpec]:
+        return {f.name: f for f in _collect(self.hook.cb_haptic_models(), "haptic model family")}
+
+    @property
+    def learning_algorithms(self) -> dict[str, LearnerSpec]:
+        """The ``cb_learners`` contributions by name (not a stage's DEDS ``learners``)."""
+        return {a.name: a for a in _collect(self.hook.cb_learners(), "learning algorithm")}
+
+    @property
     def object_families(self) -> list[str]:
         return _collect(self.hook.cb_object_families(), "object family")
 
@@ -205,6 +217,60 @@ class Kernel:
         if not isinstance(parameters, spec.parameters):
             parameters = validate(spec.parameters, dict(parameters or {}), where.rsplit(".", 1)[0], ScheduleError)
         return spec.build(parameters)
+
+    def haptic_model_family(self, name: str, *, where: str = "haptic_models.family") -> HapticModelFamilySpec:
+        """The haptic model family *name*, or ScheduleError with a did-you-mean."""
+        families = self.haptic_model_families
+        if name not in families:
+            raise ScheduleError(unknown_name("haptic model family", name, families, where=where)
+                                + " (plugins contribute families through cb_haptic_models)")
+        return families[name]
+
+    def haptic_model_parameters(self, name: str, parameters: Any = None, *,
+                                where: str = "haptic_models.family") -> BaseModel:
+        """*parameters* (a dict; ``None``: the defaults) validated by family *name*'s model."""
+        spec = self.haptic_model_family(name, where=where)
+        if isinstance(parameters, spec.parameters):
+            return parameters
+        return validate(spec.parameters, dict(parameters or {}), where.rsplit(".", 1)[0], ScheduleError)
+
+    def load_haptic_models(self, source: str | os.PathLike | dict, *, where: str | None = None) -> HapticModelSet:
+        """A model set from a file (or its parsed JSON) written from a set's ``to_dict()``,
+        read by the family it names; an unknown family or malformed data is a ModelError."""
+        if isinstance(source, dict):
+            data, where = source, where or "model set"
+        else:
+            from .artifacts import read_json
+
+            data, where = read_json(source), where or str(source)
+        name = family_of(data)
+        families = self.haptic_model_families
+        if name not in families:
+            if name is None:
+                raise ModelError(f"{where}: not a haptic model set (no 'family' naming the family that wrote it)")
+            raise ModelError(unknown_name("haptic model family", name, families, where=f"{where}: family")
+                             + " (is the plugin that wrote it loaded?)")
+        return families[name].load(data, where)
+
+    def learner(self, name: str, parameters: Any = None, *, where: str = "learning.algorithm") -> Learner:
+        """A fresh learner of algorithm *name* with *parameters* (a dict or the spec's model;
+        ``None``: its defaults), validated at this boundary."""
+        spec = self.learning_algorithm(name, where=where)
+        if not isinstance(parameters, spec.parameters):
+            parameters = validate(spec.parameters, dict(parameters or {}), where.rsplit(".", 1)[0], ScheduleError)
+        return spec.build(parameters)
+
+    def learning_algorithm(self, name: str, *, where: str = "learning.algorithm") -> LearnerSpec:
+        """The learning algorithm *name*, or ScheduleError with a did-you-mean."""
+        algorithms = self.learning_algorithms
+        if name not in algorithms:
+            raise ScheduleError(unknown_name("learning algorithm", name, algorithms, where=where)
+                                + " (plugins contribute algorithms through cb_learners)")
+        return algorithms[name]
+
+    def load_learner(self, name: str, data: object, *, where: str = "learner") -> Learner:
+        """The learner of algorithm *name* rebuilt from its ``to_dict()`` (a checkpoint)."""
+        return self.learning_algorithm(name, where=f"{where}: algorithm").from_dict(data, where)
 
     # --- schedules -----------------------------------------------------------------------
 

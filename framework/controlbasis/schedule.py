@@ -127,7 +127,7 @@ class Stage(_Strict):
         return self.until.event or f"{self.name}.done"
 
 
-class Learning(_Strict):
+class QLearningParameters(_Strict):
     """Q-learning with Boltzmann exploration (temperature per trial:
     ``max(temperature_min, temperature_start * temperature_decay ** trial)``); ``initial_q``
     is the value of untried actions (optimistic when at the largest reward); with
@@ -159,6 +159,36 @@ class Learning(_Strict):
         if self.double and self.trace_decay > 0:
             raise ValueError("double Q-learning has no trace: trace_decay must be 0 with double = true")
         return self
+
+
+DEFAULT_ALGORITHM = "q_learning"
+"""The learning algorithm of a ``[learning]`` table that names none."""
+
+
+class Learning(QLearningParameters):
+    """The ``[learning]`` table: ``algorithm``, the policy's learning algorithm (a name some
+    plugin contributes through ``cb_learners``; default ``q_learning``), and its keys. Those
+    of Q-learning (:class:`QLearningParameters`) are validated here; another algorithm's
+    are validated by its own model when the schedule is checked (keys named as Q-learning's
+    are checked as Q-learning's as well). Not the ``learners`` of a stage, which name the
+    DEDS learning events it unlocks."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+
+    algorithm: str = Field(default=DEFAULT_ALGORITHM, pattern=_NAME)
+
+    @model_validator(mode="after")
+    def _q_learning_keys_only(self) -> "Learning":
+        if self.algorithm == DEFAULT_ALGORITHM and self.model_extra:
+            key = sorted(self.model_extra)[0]
+            known = [k for k in type(self).model_fields if k != "algorithm"]
+            raise LocatedValueError((key,), f"unknown key{did_you_mean(key, known)}",
+                                    self.model_extra[key])
+        return self
+
+    def options(self) -> dict:
+        """The keys the table gives other than ``algorithm`` (the algorithm's parameters)."""
+        return self.model_dump(exclude={"algorithm"}, exclude_unset=True)
 
 
 class Trials(_Strict):

@@ -38,8 +38,8 @@ def test_the_fixed_order_names_controllers_of_the_robot(tmp_path, order, message
 
 
 def test_the_membership_floor_is_below_the_threshold(tmp_path):
-    with pytest.raises(ScheduleError, match="membership_floor 0.6 must be below membership_threshold 0.5"):
-        check(tmp_path, "haptic_grasp", "checkpoint_every = 100", "checkpoint_every = 100\nmembership_floor = 0.6")
+    with pytest.raises(ScheduleError, match=r"parameters.haptic_models: .*floor 0.6 must be below threshold 0.5"):
+        check(tmp_path, "haptic_grasp", "threshold = 0.5,", "threshold = 0.5, floor = 0.6,")
 
 
 def test_a_robot_dart_cannot_simulate_is_refused_by_check(tmp_path):

@@ -41,6 +41,7 @@ def test_reduced_experiment_learns_to_beat_the_native_controllers(reduce, tmp_pa
     from controlbasis_plugins.haptic.models import ModelSet
 
     assert len(ModelSet.load(tmp_path / "run" / "models.json").models) == summary["models"]["retained"]
+    assert json.loads((tmp_path / "run" / "models.json").read_text())["family"] == "linear_dynamics"
 
 
 def test_kill_and_resume_gives_the_uninterrupted_result(reduce, tmp_path):
@@ -55,7 +56,7 @@ def test_bad_parameters_are_a_schedule_error(reduce):
 
     path = reduce("haptic_grasp", **TINY)
     path.write_text(path.read_text().replace("delta = 1.0", "delta = -1"))
-    with pytest.raises(ScheduleError, match=r"parameters: delta: .*greater than 0"):
+    with pytest.raises(ScheduleError, match=r"parameters.haptic_models: delta: .*greater than 0"):
         run(path, path.parent / "out")
 
 
@@ -126,7 +127,7 @@ def test_the_long_schedule_is_the_haptic_one_with_twice_the_trials_and_no_replay
     base, long = (load_schedule(schedules / f"{name}.toml").model_dump() for name in ("haptic_grasp", "haptic_grasp_long"))
     assert (base["trials"]["training"], base["parameters"]["replay_model_epochs"]) == (1600, True)
     assert (long["trials"]["training"], long["learning"]["temperature_decay"], long["parameters"]["replay_model_epochs"]) == (3200, 0.999, False)
-    assert base["parameters"]["membership_hazard"] == long["parameters"]["membership_hazard"] == 0.9
+    assert base["parameters"]["haptic_models"]["hazard"] == long["parameters"]["haptic_models"]["hazard"] == 0.9
     # The temperature reaches its floor at the end of training, as in the 1600-trial schedule.
     for s in (base, long):
         assert abs(s["learning"]["temperature_start"] * s["learning"]["temperature_decay"] ** s["trials"]["training"]

@@ -23,8 +23,10 @@ def test_portrait_letters_are_the_context_graph_letters(tmp_path, monkeypatch):
     models = ModelSet((model("T1", 0.1, "cylinder"), model("T1", 0.2, "triangular_prism"),
                        model("T2", 0.3, "cylinder"), model("T2", 0.4, "cylinder+triangular_prism")), delta=0.5)
     figures = []
-    draw = haptic.draw_phase_portrait
-    monkeypatch.setattr(haptic, "draw_phase_portrait", lambda *a, **k: figures.append(draw(*a, **k)))
+    from controlbasis_plugins.haptic import context_graph
+
+    draw = context_graph.draw_phase_portrait  # the built-in family's portrait draws with it
+    monkeypatch.setattr(context_graph, "draw_phase_portrait", lambda *a, **k: figures.append(draw(*a, **k)))
     haptic._context_graphs(tmp_path, models, {"T1": [[[1], [0, 1]]], "T2": [[[1], [0]]]})
     (fig,) = figures
     assert panel_letters(fig) == {"T1": {"B"}, "T2": {"B"}}

@@ -276,6 +276,15 @@ class QLearner:
             "visits": {s: dict(row) for s, row in self.visits.items()},
         }
 
+    def to_dict(self) -> dict:
+        """:meth:`to_json` (the :class:`~controlbasis.learning.spec.Learner` protocol's name)."""
+        return self.to_json()
+
+    @classmethod
+    def from_dict(cls, data: object, where: str = "Q-table") -> QLearner:
+        """:meth:`from_json` (the :class:`~controlbasis.learning.spec.LearnerSpec`'s name)."""
+        return cls.from_json(data, where)
+
     @classmethod
     def from_json(cls, data: object, where: str = "Q-table") -> QLearner:
         """Rebuild a learner from :meth:`to_json` output; malformed data raises ModelError."""

@@ -54,6 +54,52 @@ class QualityModel(BaseModel):
         return {"metric": self.metric, **self.options()}
 
 
+class HapticModelsModel(BaseModel):
+    """``[parameters] haptic_models = { family = "NAME", ... }``: the haptic model family
+    that turns the model-building epochs into categories and the probes of a running
+    controller into its membership pattern (``family``, a name some plugin contributes
+    through ``cb_haptic_models``; default ``linear_dynamics``), and that family's own keys
+    (``linear_dynamics``: ``delta``, ``threshold``, ``floor``, ``hazard``), which its
+    parameter model validates when the schedule is checked."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+
+    family: str = "linear_dynamics"
+
+    def options(self) -> dict:
+        return dict(self.model_extra or {})
+
+    def spec(self, kernel: Kernel | None = None, where: str = "parameters.haptic_models"):
+        """The family's :class:`~controlbasis.haptics.HapticModelFamilySpec`."""
+        return (kernel or Kernel.shared()).haptic_model_family(self.family, where=f"{where}.family")
+
+    def parameters(self, kernel: Kernel | None = None, where: str = "parameters.haptic_models"):
+        """The family's keys, validated by its parameter model (raises ScheduleError)."""
+        return (kernel or Kernel.shared()).haptic_model_parameters(self.family, self.options(),
+                                                                   where=f"{where}.family")
+
+    def record(self) -> dict:
+        """The table as a summary records it."""
+        return {"family": self.family, **self.options()}
+
+
+#: The former top-level keys of the haptic experiments' parameters -> their key in the
+#: ``haptic_models`` table of the built-in family.
+MOVED_HAPTIC_KEYS = {"delta": "delta", "membership_threshold": "threshold", "membership_floor": "floor",
+                     "membership_hazard": "hazard"}
+
+
+def refuse_moved_haptic_keys(data):
+    """A ``mode="before"`` check: the former top-level keys say where they moved."""
+    if isinstance(data, dict):
+        moved = [k for k in MOVED_HAPTIC_KEYS if k in data]
+        if moved:
+            table = ", ".join(f"{MOVED_HAPTIC_KEYS[k]} = {data[k]!r}" for k in moved)
+            raise ValueError(f"{', '.join(moved)}: the haptic model family's parameters moved to the haptic_models "
+                             f"table: write haptic_models = {{ family = \"linear_dynamics\", {table} }}")
+    return data
+
+
 class ScoredBy(_Strict):
     """A parameter table with a ``quality`` table; refuses the former top-level ``beta``."""
 
@@ -101,16 +147,27 @@ def check_simulated_hand(kernel, schedule, parameters) -> None:
         raise ScheduleError(f"{source_of(schedule)}: robot: {exc}") from None
     for where, quality in qualities(parameters):
         quality.build(kernel, where=f"{source_of(schedule)}: {where}")
+    haptic = list(tables_of(parameters, HapticModelsModel))
+    for where, table in haptic:
+        table.parameters(kernel, where=f"{source_of(schedule)}: {where}")
+    if haptic:  # a haptic policy learns with the [learning] table's algorithm
+        kernel.learner(schedule.learning.algorithm, schedule.learning.options(),
+                       where=f"{source_of(schedule)}: learning.algorithm")
 
 
 def qualities(model, where: str = "parameters"):
     """Every ``quality`` table in a parameter model (the trajectory's haptic and visual
     tables hold one each), with its key path."""
-    if isinstance(model, QualityModel):
+    return tables_of(model, QualityModel, where)
+
+
+def tables_of(model, kind: type[BaseModel], where: str = "parameters"):
+    """Every table of type *kind* in a parameter model, with its key path."""
+    if isinstance(model, kind):
         yield where, model
     elif isinstance(model, BaseModel):
         for name in type(model).model_fields:
-            yield from qualities(getattr(model, name), f"{where}.{name}")
+            yield from tables_of(getattr(model, name), kind, f"{where}.{name}")
 
 
 class WorldModel(_Strict):

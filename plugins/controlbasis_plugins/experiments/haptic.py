@@ -3,10 +3,13 @@
 Three phases, each resumable:
 
 1. **models** — every controller runs ``trials.model_epochs`` epochs on every object family;
-   one dynamic model is fitted per epoch and redundant ones are dropped (``models.json``).
-2. **training** — ``trials.training`` trials of Q-learning with Boltzmann exploration over
-   the haptic states (:mod:`.policy`); a checkpoint every ``checkpoint_every`` trials
-   (``checkpoint.json``: the Q-table, the learning curve, the context transitions).
+   the schedule's haptic model family (``parameters.haptic_models``; built-in
+   ``linear_dynamics``: one dynamic model per epoch, redundant ones dropped) fits its
+   categories on them (``models.json``).
+2. **training** — ``trials.training`` trials of the ``[learning]`` table's algorithm (built-in
+   ``q_learning``: Q-learning with Boltzmann exploration) over the haptic states
+   (:mod:`.policy`); a checkpoint every ``checkpoint_every`` trials (``checkpoint.json``: the
+   learner, the learning curve, the context transitions).
 3. **evaluation** — ``trials.evaluation`` fresh setups, each run by the native controllers
    (a random one, and each alone), the learned greedy policy and the fixed-order policy.
 
@@ -24,15 +27,15 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from controlbasis.artifacts import read_json, write_json
-from controlbasis.errors import ScheduleError, unknown_name
+from controlbasis.errors import ModelError, ScheduleError, unknown_name
 from controlbasis.experiment import RunContext
+from controlbasis.haptics import HapticModelSet
 from controlbasis.kernel import Kernel
-from controlbasis.learning.qlearning import BoltzmannSchedule, QLearner
+from controlbasis.learning.spec import Learner
 from controlbasis.schedule import source_of
 
-from ..haptic.context_graph import ContextGraph, draw_phase_portrait
-from ..haptic.models import ModelSet, build_models
-from .common import ControlModel, ScoredBy, check_simulated_hand, stats
+from ..haptic.context_graph import ContextGraph
+from .common import ControlModel, HapticModelsModel, ScoredBy, check_simulated_hand, refuse_moved_haptic_keys, stats
 from .figures import learning_curves, policy_comparison, score_histograms
 from .policy import HapticPolicyRunner, stop_states_of
 from .progress import progress_bar
@@ -45,13 +48,8 @@ class HapticParameters(ScoredBy):
     """``[parameters]`` of ``experiment = "haptic_grasp"``."""
 
     control: ControlModel = ControlModel()
-    delta: float = Field(default=0.5, gt=0, description="model redundancy threshold (normalised)")
-    membership_threshold: float = Field(default=0.15, gt=0, le=1)
-    membership_floor: float = Field(default=1e-4, gt=0, lt=1)
-    membership_hazard: float = Field(
-        default=0.0, ge=0, lt=1,
-        description="chance per probe that the trajectory moves to another model",
-    )
+    haptic_models: HapticModelsModel = Field(
+        default=HapticModelsModel(), description="the haptic model family and its keys (cb_haptic_models)")
     checkpoint_every: int = Field(default=100, ge=1)
     fixed_order: tuple[str, ...] = ("grasp(T,1)", "grasp(T,2)", "grasp(1,2)", "grasp(T,1,2)")
     pass_score: float = Field(default=0.7, ge=0, le=1)
@@ -70,12 +68,10 @@ class HapticParameters(ScoredBy):
         description="the model-building epochs are also the learner's first experience",
     )
 
-    @model_validator(mode="after")
-    def _floor_below_threshold(self):
-        if self.membership_floor >= self.membership_threshold:
-            raise ValueError(f"membership_floor {self.membership_floor} must be below membership_threshold "
-                             f"{self.membership_threshold}")
-        return self
+    @model_validator(mode="before")
+    @classmethod
+    def _haptic_keys_moved(cls, data):
+        return refuse_moved_haptic_keys(data)
 
 
 def check_haptic(kernel, schedule, parameters: HapticParameters) -> None:
@@ -96,7 +92,7 @@ _RUNNERS: dict[tuple, HapticPolicyRunner] = {}
 _MAX_RUNNERS = 4
 
 
-def _runner(schedule, world_config: WorldConfig, models: ModelSet, params: HapticParameters) -> HapticPolicyRunner:
+def _runner(schedule, world_config: WorldConfig, models: HapticModelSet, params: HapticParameters) -> HapticPolicyRunner:
     """The process's runner of *schedule* on *models* (the models stay referenced by it, so
     their ``id`` is not reused while it is cached)."""
     key = (schedule.name, schedule.trials.timeout_probes, id(models) if models is not None else None,
@@ -111,10 +107,8 @@ def _runner(schedule, world_config: WorldConfig, models: ModelSet, params: Hapti
             session.end_stage()
         _RUNNERS[key] = HapticPolicyRunner(
             world_config.world(), session, models, params.control.params(),
-            threshold=params.membership_threshold, floor=params.membership_floor,
-            metric=params.quality.build(kernel),
+            haptic=params.haptic_models.parameters(kernel), metric=params.quality.build(kernel),
             timeout=schedule.trials.timeout_probes, decide_on_pattern=params.decide_on_pattern,
-            hazard=params.membership_hazard,
         )
     return _RUNNERS[key]
 
@@ -133,12 +127,17 @@ def model_epoch(task: tuple) -> dict:
             "score": true_score(world, labels, quality.build(kernel))}
 
 
-def build_phase(context: RunContext, basis, families, world_config, params) -> ModelSet:
-    """Phase 1: the model epochs, one model per epoch, the redundant ones dropped. Writes
-    ``models.json`` and ``models_run.json`` (the epochs' probes, scores and observations)."""
+def build_phase(context: RunContext, basis, families, world_config, params) -> HapticModelSet:
+    """Phase 1: the model epochs, and the haptic model family's categories fitted on them.
+    Writes ``models.json`` (the set's ``to_dict()``) and ``models_run.json`` (the epochs'
+    probes, scores and observations)."""
     path, run_path = context.out / "models.json", context.out / "models_run.json"
     if context.resumable(path) and context.resumable(run_path) and "epochs" in read_json(run_path):
-        return ModelSet.load(path)
+        models = context.kernel.load_haptic_models(path)
+        if models.family != params.haptic_models.family:
+            raise ModelError(f"{path}: models of family {models.family!r}, but the schedule's haptic_models "
+                             f"family is {params.haptic_models.family!r}")
+        return models
     schedule = context.schedule
     tasks, keys, replay_order = [], [], []
     for ci, c in enumerate(basis):
@@ -157,8 +156,9 @@ def build_phase(context: RunContext, basis, families, world_config, params) -> M
         datasets[controller].append(np.asarray(epoch["observations"], float).reshape(-1, 2))
         tags[controller].append(family)
         scores[controller][family].append(epoch["score"])
-    models = build_models(datasets, params.delta, tags=tags)
-    models.save(path)
+    table = params.haptic_models
+    models = table.spec(context.kernel).fit(datasets, tags, table.parameters(context.kernel))
+    write_json(path, models.to_dict())
     # Interleaved (epoch, family, controller), so that a replay weighs no family more.
     order = sorted(range(len(runs)), key=replay_order.__getitem__)
     epochs = [{"controller": keys[i][0], "family": keys[i][1], "status": runs[i]["status"], "score": runs[i]["score"],
@@ -170,18 +170,21 @@ def build_phase(context: RunContext, basis, families, world_config, params) -> M
 # --- phase 2: training ---------------------------------------------------------------------
 
 
-def _new_learner(schedule) -> QLearner:
+def _new_learner(schedule, kernel: Kernel | None = None) -> Learner:
+    """A fresh learner of the schedule's ``[learning]`` algorithm (built by its plugin)."""
     learning = schedule.learning
-    return QLearner(learning.alpha, learning.gamma,
-                    BoltzmannSchedule(learning.temperature_start, learning.temperature_min, learning.temperature_decay),
-                    initial_q=learning.initial_q, sample_average=learning.sample_average,
-                    step_exponent=learning.step_exponent, trace_decay=learning.trace_decay,
-                    double=learning.double)
+    return (kernel or Kernel.shared(schedule.plugins)).learner(
+        learning.algorithm, learning.options(), where=f"{source_of(schedule)}: learning.algorithm")
+
+
+def _load_learner(schedule, data, where: str, kernel: Kernel | None = None) -> Learner:
+    """The schedule's ``[learning]`` algorithm's learner rebuilt from its ``to_dict()``."""
+    return (kernel or Kernel.shared(schedule.plugins)).load_learner(schedule.learning.algorithm, data, where=where)
 
 
 def train_phase(context: RunContext, runner: HapticPolicyRunner, families, on_trial=None, *,
                 n: int | None = None, stop=None, path: Path | None = None) -> dict:
-    """Q-learning over ``n`` trials (default ``trials.training``), checkpointed to *path*.
+    """The learner over ``n`` trials (default ``trials.training``), checkpointed to *path*.
 
     *stop(curve) -> bool*, checked after every trial, may end training early (a learner's
     stage-end event); ``state["stopped_at"]`` then records the trial count. With
@@ -191,17 +194,15 @@ def train_phase(context: RunContext, runner: HapticPolicyRunner, families, on_tr
     schedule, params = context.schedule, context.parameters
     n = schedule.trials.training if n is None else n
     path = path or context.out / "checkpoint.json"
-    learner = _new_learner(schedule)
+    learner = _new_learner(schedule, context.kernel)
     state = {"trial": 0, "curve": [], "families": [], "probes": 0, "transitions": {}}
     resumed = False
     if context.resumable(path):
         resumed = True
         saved = read_json(path)
         if saved.get("format") != CHECKPOINT_FORMAT:
-            from controlbasis.errors import ModelError
-
             raise ModelError(f"{path}: not a haptic training checkpoint")
-        learner = QLearner.from_json(saved["learner"])
+        learner = _load_learner(schedule, saved["learner"], f"{path}: learner", context.kernel)
         state = saved["state"]
     elif params.replay_model_epochs:
         for epoch in read_json(context.out / "models_run.json")["epochs"]:
@@ -227,7 +228,8 @@ def train_phase(context: RunContext, runner: HapticPolicyRunner, families, on_tr
             if stopping:
                 state["stopped_at"] = state["trial"]
             if state["trial"] % params.checkpoint_every == 0 or state["trial"] == n or stopping:
-                write_json(path, {"format": CHECKPOINT_FORMAT, "learner": learner.to_json(), "state": state})
+                write_json(path, {"format": CHECKPOINT_FORMAT, "algorithm": schedule.learning.algorithm,
+                                  "learner": learner.to_dict(), "state": state})
             if stopping:
                 break
     state["learner"] = learner
@@ -240,7 +242,7 @@ def train_phase(context: RunContext, runner: HapticPolicyRunner, families, on_tr
 def haptic_stop_trial(task: tuple) -> dict:
     """Every controller of *order* in turn on one setup: ``(haptic state, good)`` after each."""
     schedule, world_config, models_path, params, setup, order = task
-    runner = _runner(schedule, world_config, _models_cached(models_path), params)
+    runner = _runner(schedule, world_config, _models_cached(models_path, schedule.plugins), params)
     visited = []
     episode = runner.fixed_order(setup, list(order), params.pass_score, stop_states=frozenset(), visited=visited)
     return {"visited": visited, "probes": episode.probes}
@@ -272,7 +274,7 @@ def evaluation_trial(task: tuple) -> dict:
     """One evaluation setup run by every policy: each controller alone, the learned greedy
     policy, the fixed order (and the fixed order on haptic states); scores and probes."""
     schedule, world_config, models_path, params, learner_json, setup, order, stop_states = task
-    models = _models_cached(models_path)
+    models = _models_cached(models_path, schedule.plugins)
     runner = _runner(schedule, world_config, models, params)
     world = runner.world
     out = {"family": setup.family, "alone": {}}
@@ -280,7 +282,7 @@ def evaluation_trial(task: tuple) -> dict:
         begin_trial(world, setup)
         run = run_to_convergence(world, labels, params.control.params(), schedule.trials.timeout_probes, runner.kernel)
         out["alone"][name] = {"score": true_score(world, labels, runner.metric), "probes": run.probes}
-    learned = runner.episode(setup, QLearner.from_json(learner_json))
+    learned = runner.episode(setup, _load_learner(schedule, learner_json, "learner", runner.kernel))
     out["learned"] = {"score": learned.score, "probes": learned.probes, "controllers": learned.controllers}
     fixed = runner.fixed_order(setup, list(order), params.pass_score)
     out["fixed_order"] = {"score": fixed.score, "probes": fixed.probes}
@@ -290,27 +292,28 @@ def evaluation_trial(task: tuple) -> dict:
     return out
 
 
-_MODELS: dict[str, tuple[tuple, ModelSet]] = {}
+_MODELS: dict[str, tuple[tuple, HapticModelSet]] = {}
 
 
-def _models_cached(path: str) -> ModelSet:
-    """The models saved at *path*, loaded once per process and version of the file: a later
-    run that writes new models there gets its own, not those of the run before."""
+def _models_cached(path: str, plugins: tuple[str, ...] = ()) -> HapticModelSet:
+    """The models saved at *path* (read by the family the file names, a plugin of this
+    process's kernel with *plugins*), loaded once per process and version of the file: a
+    later run that writes new models there gets its own, not those of the run before."""
     stat = os.stat(path)
     version = (stat.st_ino, stat.st_mtime_ns, stat.st_size)
     cached = _MODELS.get(path)
     if cached is None or cached[0] != version:
-        _MODELS[path] = cached = (version, ModelSet.load(path))
+        _MODELS[path] = cached = (version, Kernel.shared(tuple(plugins)).load_haptic_models(path))
     return cached[1]
 
 
-def evaluate_phase(context: RunContext, world_config, learner: QLearner, families,
+def evaluate_phase(context: RunContext, world_config, learner: Learner, families,
                    stop_states: frozenset[str] | None = None) -> list[dict]:
     """Phase 3: :func:`evaluation_trial` on ``trials.evaluation`` fresh setups."""
     schedule, params = context.schedule, context.parameters
     trial_setups = setups(context.seed, "eval", schedule.trials.evaluation, families)
     models_path = str((context.out / "models.json").resolve())
-    learner_json = learner.to_json()
+    learner_json = learner.to_dict()
     stop = None if stop_states is None else sorted(stop_states)
     tasks = [(schedule, world_config, models_path, params, learner_json, s, params.fixed_order, stop)
              for s in trial_setups]
@@ -331,7 +334,8 @@ def run(context: RunContext) -> dict:
     started = time.perf_counter()
     models = build_phase(context, basis, families, world_config, params)
     timing["models_s"] = time.perf_counter() - started
-    runner = _runner(schedule, world_config, _models_cached(str((context.out / "models.json").resolve())), params)
+    runner = _runner(schedule, world_config, _models_cached(str((context.out / "models.json").resolve()),
+                                                            schedule.plugins), params)
     started = time.perf_counter()
     training = train_phase(context, runner, families)
     timing["training_s"] = time.perf_counter() - started
@@ -348,7 +352,7 @@ def _choice(seed: int, names: list[str], i: int) -> str:
     return names[int(trial_rng(seed, "eval/native-choice", i).integers(len(names)))]
 
 
-def summarise(context, basis, families, models: ModelSet, training: dict, results: list[dict], timing: dict) -> dict:
+def summarise(context, basis, families, models: HapticModelSet, training: dict, results: list[dict], timing: dict) -> dict:
     params = context.parameters
     names = list(basis.names)
     native = [r["alone"][_choice(context.seed, names, i)] for i, r in enumerate(results)]
@@ -470,7 +474,7 @@ def _above(block: dict) -> float:
     return float("nan") if block["frac_above_0_7"] is None else block["frac_above_0_7"]
 
 
-def _context_graphs(out: Path, models: ModelSet, transitions: dict) -> None:
+def _context_graphs(out: Path, models: HapticModelSet, transitions: dict) -> None:
     for controller, sequences in sorted(transitions.items()):
         graph = ContextGraph(controller)
         for sequence in sequences:
@@ -480,9 +484,7 @@ def _context_graphs(out: Path, models: ModelSet, transitions: dict) -> None:
         graph.draw(out / "figures" / f"context_graph_{slug}.png",
                    title=f"context transitions of {controller} over {len(sequences)} activations in training")
 
-    def on_triangles(model) -> bool:
-        return "triangular_prism" in (model.tag or "")
-
-    if any(on_triangles(m) for m in models.models):
-        draw_phase_portrait(models.models, [], out / "figures" / "models_triangular_prism.png",
-                            title="dynamic models fitted on triangular prisms, per controller", shown=on_triangles)
+    portrait = getattr(models, "phase_portrait", None)  # optional: a family that can draw its categories
+    if portrait is not None:
+        portrait(out / "figures" / "models_triangular_prism.png", tag="triangular_prism",
+                 title="dynamic models fitted on triangular prisms, per controller")

@@ -39,21 +39,22 @@ def _learned_policy(params, hand, session, timeout):
     if params.policy_run is None:
         return None, None
     from controlbasis.artifacts import read_json
-    from controlbasis.learning.qlearning import QLearner
+    from controlbasis.schedule import DEFAULT_ALGORITHM
 
-    from ..haptic.models import ModelSet
     from .policy import HapticPolicyRunner
 
     folder = Path(params.policy_run)
-    models = ModelSet.load(folder / "models.json")
-    q_table = QLearner.from_json(read_json(folder / "checkpoint.json").get("learner"),
-                                 where=str(folder / "checkpoint.json"))
+    kernel = Kernel.shared(session.schedule.plugins)
+    models = kernel.load_haptic_models(folder / "models.json")
+    checkpoint = read_json(folder / "checkpoint.json")
+    checkpoint = checkpoint if isinstance(checkpoint, dict) else {}
+    q_table = kernel.load_learner(checkpoint.get("algorithm", DEFAULT_ALGORITHM), checkpoint.get("learner"),
+                                  where=str(folder / "checkpoint.json"))
     p = params.policy
-    runner = HapticPolicyRunner(hand, session, models, p.control.params(), threshold=p.membership_threshold,
-                                floor=p.membership_floor,
-                                metric=params.quality.build(Kernel.shared(session.schedule.plugins)), timeout=timeout,
-                                decide_on_pattern=p.decide_on_pattern,
-                                hazard=p.membership_hazard)
+    runner = HapticPolicyRunner(hand, session, models, p.control.params(),
+                                haptic=p.haptic_models.parameters(kernel, where="parameters.policy.haptic_models"),
+                                metric=params.quality.build(kernel), timeout=timeout,
+                                decide_on_pattern=p.decide_on_pattern)
     return runner, q_table
 
 

@@ -57,6 +57,32 @@ def cb_experiments():
     ]
 
 
+def build_q_learner(parameters):
+    """A fresh tabular Q-learner of the ``[learning]`` keys (``QLearningParameters``)."""
+    from controlbasis.learning.qlearning import BoltzmannSchedule, QLearner
+
+    p = parameters
+    return QLearner(p.alpha, p.gamma, BoltzmannSchedule(p.temperature_start, p.temperature_min, p.temperature_decay),
+                    initial_q=p.initial_q, sample_average=p.sample_average, step_exponent=p.step_exponent,
+                    trace_decay=p.trace_decay, double=p.double)
+
+
+def load_q_learner(data, where):
+    """A Q-learner from its checkpoint (``QLearner.to_dict()``)."""
+    from controlbasis.learning.qlearning import QLearner
+
+    return QLearner.from_dict(data, where=where)
+
+
+@hookimpl
+def cb_learners():
+    from controlbasis.learning.spec import LearnerSpec
+    from controlbasis.schedule import DEFAULT_ALGORITHM, QLearningParameters
+
+    return [LearnerSpec(DEFAULT_ALGORITHM, QLearningParameters, build_q_learner, load_q_learner,
+                        "tabular Q-learning with Boltzmann exploration (sample averages, Q(lambda), double)")]
+
+
 @hookimpl
 def cb_add_commands(subparsers):
     from controlbasis.cli import workers_default_to_available_cpus

@@ -1,7 +1,8 @@
 """Grasp episodes driven by a switching policy over haptic states (paper section 5.1).
 
-State ``(controller, q, status)``: the active controller, the membership pattern ``q`` of
-its dynamic models (indices into that controller's models, sorted), and whether it is
+State ``(controller, q, status)``: the active controller, the membership pattern ``q`` its
+haptic model family's tracker reports (indices of that controller's categories, sorted;
+built-in: its dynamic models), and whether it is
 ``running``, ``converged`` or ``failed``; the first state is ``("start",)``. A decision
 point comes whenever ``q`` changes (new information) or the controller stops. The actions
 there: keep the running controller, switch to any controller the DEDS supervisor enables,
@@ -16,12 +17,12 @@ from collections.abc import Container
 from dataclasses import dataclass, field
 
 from controlbasis.control import Controller, Status
+from controlbasis.haptics import HapticModelSet, HapticTracker
 from controlbasis.kernel import Kernel, Session
-from controlbasis.learning.qlearning import QLearner, canonical_key
+from controlbasis.learning.qlearning import canonical_key
+from controlbasis.learning.spec import Learner as QLearner  # any cb_learners algorithm
 
 from ..grasp.controller import ControllerParams
-from ..haptic.membership import MembershipEstimator
-from ..haptic.models import ModelSet
 from .trials import TrialSetup, begin_trial, sensed_score, switch_fingers, true_score
 
 TERMINATE = "terminate"
@@ -53,7 +54,7 @@ class _Activation:
 
     name: str
     controller: Controller
-    estimator: MembershipEstimator | None
+    estimator: HapticTracker | None
     status: Status
     pattern: frozenset[int] = frozenset()
     #: its membership patterns in order (a list the episode's ``patterns`` shares)
@@ -63,21 +64,19 @@ class _Activation:
 class HapticPolicyRunner:
     """Runs episodes in one world with one supervised session and one model set."""
 
-    def __init__(self, world, session: Session, models: ModelSet, control: ControllerParams, *,
-                 threshold: float, floor: float, metric, timeout: int, decide_on_pattern: bool = True,
-                 hazard: float = 0.0):
+    def __init__(self, world, session: Session, models: HapticModelSet, control: ControllerParams, *,
+                 haptic, metric, timeout: int, decide_on_pattern: bool = True):
         """*session*'s basis may hold other controllers (a reach, say); the policy chooses
-        among the controllers *models* describe."""
+        among the controllers *models* describe. *haptic*: the model family's validated
+        parameters (``haptic_models``), which its trackers take."""
         self.world, self.session, self.control = world, session, control
         self.kernel = Kernel.shared(session.schedule.plugins)  # the control laws of the basis
         self.decide_on_pattern = decide_on_pattern
         self.metric, self.timeout = metric, timeout  # the grasp metric: terminal scores and rewards
         self.labels = {c.name: c.labels for c in session.basis if c.name in models.controllers}
         # A controller none of whose epochs gave a model has no haptic state: it runs natively.
-        self.estimators = {
-            c: MembershipEstimator(models.for_controller(c), threshold, floor=floor, hazard=hazard)
-            for c in self.labels if models.for_controller(c)
-        }
+        trackers = {c: models.tracker(c, haptic) for c in self.labels}
+        self.estimators = {c: tracker for c, tracker in trackers.items() if tracker is not None}
 
     def episode(self, setup: TrialSetup | None, learner: QLearner, *, explore_rng=None, trial: int = 0,
                 learn: bool = False, theta_h: float | None = None, first: str | None = None) -> Episode:

@@ -5,7 +5,7 @@ raised by the learner that worked in it:
 
 1. **explore** (learner ``haptic_models``): native controllers explore; dynamic models are
    built. Ends on ``models_built``.
-2. **haptic_policy** (learner ``policy``): Q-learning over haptic states. Ends on
+2. **haptic_policy** (learner ``policy``): the ``[learning]`` algorithm (Q-learning) over haptic states. Ends on
    ``policy_stable`` when, after ``stable_min_trials``, the mean score of the last
    ``stable_window`` trials differs from that of the window before by less than
    ``stable_tolerance`` (or at ``until.trials``).
@@ -38,7 +38,7 @@ from controlbasis.experiment import RunContext
 
 from .common import _Strict, stats
 from .figures import score_histograms
-from .haptic import HapticParameters, _models_cached, _runner, build_phase, train_phase
+from .haptic import HapticParameters, _load_learner, _models_cached, _runner, build_phase, train_phase
 from .progress import progress_bar
 from .trials import begin_trial, run_to_convergence, setups, trial_rng, true_score
 from .visual import VisualParameters, grasp_stats, load_learner, recommend_grasp, train_learner
@@ -112,15 +112,13 @@ _VISUAL_LEARNERS: dict[str, object] = {}
 def compound_trial(task: tuple) -> dict:
     """One evaluation setup under the four conditions (a map_tasks task)."""
     (schedule, world_config, models_path, haptic, q_json, learner_path, camera, setup, names, seed) = task
-    from controlbasis.learning.qlearning import QLearner
-
     from ..dart.objects import sample_object
 
-    runner = _runner(schedule, world_config, _models_cached(models_path), haptic)
+    runner = _runner(schedule, world_config, _models_cached(models_path, schedule.plugins), haptic)
     if learner_path not in _VISUAL_LEARNERS:
         _VISUAL_LEARNERS[learner_path] = load_learner(learner_path, np.random.default_rng(0))
     visual_learner = _VISUAL_LEARNERS[learner_path]
-    q = QLearner.from_json(q_json)
+    q = _load_learner(schedule, q_json, "learner", runner.kernel)
     world, control, timeout = runner.world, haptic.control.params(), schedule.trials.timeout_probes
     image = object_image(sample_object(setup.family, setup.rng()), camera,
                          trial_rng(seed, f"{setup.phase}/image", setup.index))
@@ -168,7 +166,7 @@ def run(context: RunContext) -> dict:
     # 2. haptic policy: Q-learning until the learning curve is stable.
     stages.require("policy")
     models_path = str((context.out / "models.json").resolve())
-    runner = _runner(schedule, world_config, _models_cached(models_path), params.haptic)
+    runner = _runner(schedule, world_config, _models_cached(models_path, schedule.plugins), params.haptic)
     stage = schedule.stages[session.stage_index]
     limit = stage.until.trials if stage.until and stage.until.trials else schedule.trials.training
     started = time.perf_counter()
@@ -201,7 +199,7 @@ def run(context: RunContext) -> dict:
     started = time.perf_counter()
     camera = vis.camera.camera()
     trial_setups = setups(context.seed, "compound", schedule.trials.evaluation, families)
-    tasks = [(schedule, world_config, models_path, params.haptic, training["learner"].to_json(),
+    tasks = [(schedule, world_config, models_path, params.haptic, training["learner"].to_dict(),
               str(learner_path.resolve()), camera, s, list(basis.names), context.seed) for s in trial_setups]
     with progress_bar(len(tasks), "compound evaluation", context.progress) as bar:
         results = context.map(compound_trial, tasks, "compound", on_result=lambda i, r: bar.update())

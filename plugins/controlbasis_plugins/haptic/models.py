@@ -19,11 +19,15 @@ import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from controlbasis.artifacts import read_json, write_json
 from controlbasis.errors import ModelError, unknown_name
+
+if TYPE_CHECKING:
+    from .membership import MembershipEstimator
 
 #: Smallest residual variance a model may have (eps is O(1), so sigma >= 1e-3 per probe).
 #: Without it an epoch fitted exactly (noise-free simulation, two points) gets sigma2 = 0
@@ -35,7 +39,12 @@ SIGMA2_FLOOR = 1e-6
 DOMAIN_MARGIN = 0.05
 
 FORMAT = "controlbasis.haptic.models"
-VERSION = 1
+VERSION = 2
+"""Version 2 adds ``"family": "linear_dynamics"`` (the haptic model family that reads the
+file, :mod:`controlbasis.haptics`); version 1 files, identical otherwise, still load."""
+VERSIONS = (1, 2)
+
+FAMILY = "linear_dynamics"
 
 
 @dataclass(frozen=True)
@@ -218,6 +227,8 @@ class ModelSet:
     datasets: Mapping[str, int] = field(default_factory=dict)
     fitted: Mapping[str, int] = field(default_factory=dict)
 
+    family = FAMILY  # the haptic model family (controlbasis.haptics.HapticModelSet)
+
     @property
     def controllers(self) -> list[str]:
         """Every controller with data or models, sorted."""
@@ -242,10 +253,34 @@ class ModelSet:
         totals = {k: sum(v[k] for v in per.values()) for k in ("datasets", "fitted", "retained")}
         return {**totals, "per_controller": per}
 
+    def tracker(self, controller: str, parameters) -> "MembershipEstimator | None":
+        """The membership estimate of *controller*'s models with the family's *parameters*
+        (``threshold``, ``floor``, ``hazard``), or None if it has no model."""
+        from .membership import MembershipEstimator
+
+        models = self.for_controller(controller)
+        if not models:
+            return None
+        return MembershipEstimator(models, parameters.threshold, floor=parameters.floor, hazard=parameters.hazard)
+
+    def phase_portrait(self, path: str | os.PathLike, *, tag: str, title: str) -> bool:
+        """Draw the models fitted on epochs tagged *tag* (the object family) per controller
+        into the PNG *path*; False (nothing drawn) if there are none."""
+        def shown(model: DynamicModel) -> bool:
+            return tag in (model.tag or "").split("+")
+
+        if not any(shown(m) for m in self.models):
+            return False
+        from .context_graph import draw_phase_portrait
+
+        draw_phase_portrait(self.models, [], path, title=title, shown=shown)
+        return True
+
     def to_dict(self) -> dict:
         return {
             "format": FORMAT,
             "version": VERSION,
+            "family": FAMILY,
             "delta": self.delta,
             "datasets": dict(self.datasets),
             "fitted": dict(self.fitted),
@@ -265,14 +300,20 @@ class ModelSet:
     def from_dict(cls, data: object, where: str = "model set") -> ModelSet:
         if not isinstance(data, dict):
             raise ModelError(f"{where}: expected a JSON object, got {type(data).__name__}")
-        if data.get("format") != FORMAT or data.get("version") != VERSION:
+        version = data.get("version")
+        if data.get("format") != FORMAT or isinstance(version, bool) or version not in VERSIONS:
             raise ModelError(
-                f"{where}: not a {FORMAT} file of version {VERSION} "
-                f"(format={data.get('format')!r}, version={data.get('version')!r})"
+                f"{where}: not a {FORMAT} file of version {' or '.join(map(str, VERSIONS))} "
+                f"(format={data.get('format')!r}, version={version!r})"
             )
-        missing = {"delta", "datasets", "fitted", "models"} - set(data)
+        keys = {"format", "version", "delta", "datasets", "fitted", "models"} | ({"family"} if version >= 2 else set())
+        missing, extra = keys - set(data), set(data) - keys
         if missing:
             raise ModelError(f"{where}: missing key(s) {sorted(missing)}")
+        if extra:
+            raise ModelError(f"{where}: unexpected key(s) {sorted(extra)}")
+        if version >= 2 and data["family"] != FAMILY:
+            raise ModelError(f"{where}: family: expected {FAMILY!r}, got {data['family']!r}")
         delta = _number(data["delta"], f"{where}: delta", minimum=0.0)
         counts = {key: _counts(data[key], f"{where}: {key}") for key in ("datasets", "fitted")}
         if not isinstance(data["models"], list):

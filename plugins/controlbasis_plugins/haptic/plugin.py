@@ -6,6 +6,13 @@ from controlbasis import hookimpl
 
 
 @hookimpl
+def cb_haptic_models():
+    from .family import LINEAR_DYNAMICS
+
+    return [LINEAR_DYNAMICS]
+
+
+@hookimpl
 def cb_describe_plugin(plugin):
     import sys
 
