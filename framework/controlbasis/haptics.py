@@ -104,7 +104,7 @@ class HapticModelFamilySpec:
 
     name: str
     parameters: type[BaseModel]
-    fit: Callable[[Datasets, "Tags | None", Any], HapticModelSet]
+    fit: Callable[[Datasets, Tags | None, Any], HapticModelSet]
     load: Callable[[dict, str], HapticModelSet]
     description: str = ""
 

@@ -153,7 +153,7 @@ class QLearningParameters(_Strict):
     )
 
     @model_validator(mode="after")
-    def _exponent_needs_sample_average(self) -> "Learning":
+    def _exponent_needs_sample_average(self) -> "QLearningParameters":
         if self.step_exponent != 1.0 and not self.sample_average:
             raise ValueError("step_exponent applies only with sample_average = true")
         if self.double and self.trace_decay > 0:

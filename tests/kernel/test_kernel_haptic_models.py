@@ -17,7 +17,7 @@ from controlbasis.haptics import HapticModelFamilySpec
 from controlbasis.learning.spec import LearnerSpec
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "haptic"))
-import prototype_family  # noqa: E402  (tests/haptic/prototype_family.py)
+import prototype_family  # noqa: E402, I001  (tests/haptic/prototype_family.py)
 
 
 def kernel(*plugins) -> Kernel:
@@ -48,7 +48,7 @@ def test_a_plugin_object_contributes_a_family_that_passes_the_checker():
 
 def test_two_plugins_of_one_family_name_are_refused():
     with pytest.raises(PluginError, match="two plugins contribute the haptic model family 'nearest_prototype'"):
-        kernel(prototype_family.PLUGIN, prototype_family).haptic_model_families
+        _ = kernel(prototype_family.PLUGIN, prototype_family).haptic_model_families
 
 
 def test_unknown_families_are_refused_with_a_suggestion(tmp_path):

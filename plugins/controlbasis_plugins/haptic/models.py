@@ -253,7 +253,7 @@ class ModelSet:
         totals = {k: sum(v[k] for v in per.values()) for k in ("datasets", "fitted", "retained")}
         return {**totals, "per_controller": per}
 
-    def tracker(self, controller: str, parameters) -> "MembershipEstimator | None":
+    def tracker(self, controller: str, parameters) -> MembershipEstimator | None:
         """The membership estimate of *controller*'s models with the family's *parameters*
         (``threshold``, ``floor``, ``hazard``), or None if it has no model."""
         from .membership import MembershipEstimator
