@@ -97,3 +97,10 @@ def test_the_learning_table_names_the_algorithm(reduce):
     with pytest.raises(ScheduleError, match=r"learning.algorithm: unknown learning algorithm 'q_lerning' "
                                             r"\(did you mean 'q_learning'\?\)"):
         Kernel.for_schedule(schedule).check(schedule)
+
+
+def test_the_experiments_reach_the_haptic_models_only_through_the_kernel():
+    root = Path(__file__).parents[2] / "plugins" / "controlbasis_plugins" / "experiments"
+    for name in ("haptic.py", "policy.py", "trajectory.py", "magilla.py"):
+        text = (root / name).read_text()
+        assert "haptic.models" not in text and "haptic.membership" not in text, name
