@@ -30,6 +30,7 @@ if TYPE_CHECKING:
     from .kernel import Kernel
     from .quality import GraspMetricSpec
     from .resources import PotentialSpec, ResourceType
+    from .vision import VisualFeatureFamilySpec
 
 PROJECT = "controlbasis"
 hookspec = pluggy.HookspecMarker(PROJECT)
@@ -92,6 +93,27 @@ def cb_grasp_metrics() -> list[GraspMetricSpec]:
     :func:`~controlbasis.checks.check_grasp_metric` tests a metric's contract.
 
     :return: a list of :class:`~controlbasis.quality.GraspMetricSpec`.
+    """
+
+
+@hookspec
+def cb_visual_features() -> list[VisualFeatureFamilySpec]:
+    """Contribute visual feature families the visual learner can sample features from.
+
+    A schedule lists the families in ``[parameters.learner] features = [...]`` (default
+    ``["edgel", "texel"]``, the vision plugin's steerable-filter primitives and the
+    compounds grown from them). ``build(settings)`` receives the learner's
+    :class:`~controlbasis.vision.VisualSettings` (filter scales and part distances in
+    pixels, salient points per image) and returns a
+    :class:`~controlbasis.vision.VisualFeatureFamily`: ``measure(image)`` turns a 2-D float
+    grey image into responses; ``sample(responses, rng)`` draws a new feature at a salient
+    location using only the numpy Generator; ``expand(feature, responses, rng)`` adds a
+    part (or returns ``None``); ``evaluate(features, responses)`` gives each feature's
+    presence in [0, 1] and orientation (radians, image coordinates; finite where present);
+    ``to_json``/``from_json`` round-trip a feature through JSON, strictly.
+    :func:`~controlbasis.checks.check_visual_feature_family` tests that contract.
+
+    :return: a list of :class:`~controlbasis.vision.VisualFeatureFamilySpec`.
     """
 
 

@@ -35,6 +35,7 @@ from .robot import Robot, load_robot
 from .schedule import Schedule, check_against, source_of
 from .supervision import RESET, Synthesis, learn_event, release_event, synthesise
 from .validation import validate
+from .vision import VisualFeatureFamily, VisualFeatureFamilySpec, VisualSettings
 
 
 _SHARED: dict[tuple, "Kernel"] = {}
@@ -131,6 +132,10 @@ class Kernel:
         return {m.name: m for m in _collect(self.hook.cb_grasp_metrics(), "grasp metric")}
 
     @property
+    def visual_feature_families(self) -> dict[str, VisualFeatureFamilySpec]:
+        return {f.name: f for f in _collect(self.hook.cb_visual_features(), "visual feature family")}
+
+    @property
     def object_families(self) -> list[str]:
         return _collect(self.hook.cb_object_families(), "object family")
 
@@ -205,6 +210,15 @@ class Kernel:
         if not isinstance(parameters, spec.parameters):
             parameters = validate(spec.parameters, dict(parameters or {}), where.rsplit(".", 1)[0], ScheduleError)
         return spec.build(parameters)
+
+    def visual_feature_family(self, name: str, settings: VisualSettings | None = None, *,
+                              where: str = "learner.features") -> VisualFeatureFamily:
+        """Build the visual feature family *name* with *settings* (``None``: the defaults)."""
+        families = self.visual_feature_families
+        if name not in families:
+            raise ScheduleError(unknown_name("visual feature family", name, families, where=where)
+                                + " (plugins contribute them through cb_visual_features)")
+        return families[name].build(settings or VisualSettings())
 
     # --- schedules -----------------------------------------------------------------------
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from controlbasis.errors import ModelError, VisionError
+from controlbasis_plugins.vision.features import random_primitive
 from controlbasis_plugins.vision.learner import (
     Case,
     LearnerParams,
@@ -240,8 +241,8 @@ def test_mixtures_are_refit_on_the_cases_their_feature_is_consulted_in(monkeypat
     presence = np.where(strong, rng.uniform(0.8, 1.0, 30), rng.uniform(0.1, 0.4, 30))
     offsets = np.where(strong, 1.0 + rng.normal(0, 0.05, 30), rng.uniform(-np.pi, np.pi, 30))
     learner.cases = [Case(image, float(o), "three", {"three": 0.1}, 1) for o in offsets]
-    model = learner_module._Model(learner_module.random_primitive(learner.measure(image), rng),
-                                  presence=presence.tolist(), orientation=[0.0] * 30)
+    feature = random_primitive(learner.measure(image)[0], rng)
+    model = learner_module._Model(feature, feature.reference.kind, presence=presence.tolist(), orientation=[0.0] * 30)
     calls = []
     real = learner_module.select_mixture
 
@@ -259,7 +260,7 @@ def test_mixtures_are_refit_on_the_cases_their_feature_is_consulted_in(monkeypat
     calls.clear()
     plain = VisualContextLearner(np.random.default_rng(21), LearnerParams(fit_on_consulted=False))
     plain.cases = learner.cases
-    plain._fit("three", learner_module._Model(model.feature, presence=presence.tolist(), orientation=[0.0] * 30))
+    plain._fit("three", learner_module._Model(model.feature, model.family, presence=presence.tolist(), orientation=[0.0] * 30))
     assert len(calls) == 1
 
 
@@ -273,8 +274,8 @@ def _two_family_learner(k: int) -> VisualContextLearner:
     good_two, good_three = {"two": 0.1, "three": 0.5}, {"two": 0.6, "three": 0.2}
     learner.cases = [Case(image, 0.0, g, m, 2) for g, m in
                      (("two", good_two), ("two", good_two), ("three", good_three), ("three", good_three))]
-    learner.sets = {"two": {"a": _Model(None, presence=[0.9, 0.8, 0.6, 0.7])},
-                    "three": {"b": _Model(None, presence=[0.2, 0.3, 0.9, 0.8])}}
+    learner.sets = {"two": {"a": _Model(None, "edgel", presence=[0.9, 0.8, 0.6, 0.7])},
+                    "three": {"b": _Model(None, "edgel", presence=[0.2, 0.3, 0.9, 0.8])}}
     return learner
 
 

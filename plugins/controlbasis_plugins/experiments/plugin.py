@@ -36,7 +36,7 @@ def cb_experiments():
     from .haptic import HapticParameters, check_haptic
     from .magilla import EXPERIMENT as MAGILLA
     from .native import NativeParameters
-    from .trajectory import TrajectoryParameters
+    from .trajectory import TrajectoryParameters, check_trajectory
     from .visual import VisualParameters, check_visual
 
     return [
@@ -50,7 +50,7 @@ def cb_experiments():
         ExperimentSpec("trajectory", _trajectory, TrajectoryParameters,
                        learners=("haptic_models", "policy", "visual_features"),
                        description="the developmental trajectory and the vision-primed learned policy",
-                       world=WorldModel, check=check_simulated_hand),
+                       world=WorldModel, check=check_trajectory),
         ExperimentSpec("native", _native, NativeParameters, learners=(),
                        description="random native controllers to convergence (paper Fig. 9a)",
                        world=WorldModel, check=check_simulated_hand),

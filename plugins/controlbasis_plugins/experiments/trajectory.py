@@ -36,12 +36,12 @@ from controlbasis.artifacts import write_bytes, write_json
 from controlbasis.errors import SupervisorError
 from controlbasis.experiment import RunContext
 
-from .common import _Strict, stats
+from .common import _Strict, check_simulated_hand, stats
 from .figures import score_histograms
 from .haptic import HapticParameters, _models_cached, _runner, build_phase, train_phase
 from .progress import progress_bar
 from .trials import begin_trial, run_to_convergence, setups, trial_rng, true_score
-from .visual import VisualParameters, grasp_stats, load_learner, recommend_grasp, train_learner
+from .visual import VisualParameters, check_features, grasp_stats, load_learner, recommend_grasp, train_learner
 from .visual_data import GRASP_CONTROLLERS, DataSettings, build_data, object_image
 
 log = logging.getLogger("controlbasis.trajectory")
@@ -57,6 +57,12 @@ class TrajectoryParameters(_Strict):
     stable_window: int = Field(default=100, ge=5)
     stable_tolerance: float = Field(default=0.02, gt=0)
     stable_min_trials: int = Field(default=0, ge=0, description="no stability test before this many trials")
+
+
+def check_trajectory(kernel, schedule, params: TrajectoryParameters) -> None:
+    """``ExperimentSpec.check``: a simulated hand, and feature families the plugins know."""
+    check_simulated_hand(kernel, schedule, params)
+    check_features(kernel, schedule, params.visual.learner, "parameters.visual.learner")
 
 
 class StageLog:
@@ -118,7 +124,7 @@ def compound_trial(task: tuple) -> dict:
 
     runner = _runner(schedule, world_config, _models_cached(models_path), haptic)
     if learner_path not in _VISUAL_LEARNERS:
-        _VISUAL_LEARNERS[learner_path] = load_learner(learner_path, np.random.default_rng(0))
+        _VISUAL_LEARNERS[learner_path] = load_learner(learner_path, np.random.default_rng(0), world_config.kernel())
     visual_learner = _VISUAL_LEARNERS[learner_path]
     q = QLearner.from_json(q_json)
     world, control, timeout = runner.world, haptic.control.params(), schedule.trials.timeout_probes
@@ -191,7 +197,7 @@ def run(context: RunContext) -> dict:
     data, _ = build_data(settings, workers=context.workers, progress=context.progress)
     learner_path = context.out / "visual_learner.json"
     learner, wrong = train_learner(data.cases(), trial_rng(context.seed, "trajectory/visual", 0),
-                                   vis.learner.params(), vis.max_epochs)
+                                   vis.learner.params(), vis.max_epochs, world_config.kernel())
     write_json(learner_path, learner.to_json())
     timing["visual_s"] = time.perf_counter() - started
     stages.end("features_stable", len(wrong) * len(data.labels),

@@ -44,6 +44,7 @@ from pydantic import Field
 from controlbasis.artifacts import read_json, write_json
 from controlbasis.errors import ModelError, ScheduleError, VisionError, unknown_name
 from controlbasis.experiment import RunContext
+from controlbasis.kernel import Kernel
 from controlbasis.parallel import map_tasks
 from controlbasis.schedule import source_of
 
@@ -90,6 +91,10 @@ class LearnerModel(_Strict):
         description="0: a grasp type's expected mu0 is its recommending feature's statistic; k: the mean over "
                     "the k stored cases nearest in all features' presences",
     )
+    features: tuple[str, ...] = Field(
+        default=("edgel", "texel"), min_length=1,
+        description="the visual feature families (cb_visual_features) new features are sampled from",
+    )
 
     def params(self):
         from ..vision.learner import LearnerParams
@@ -118,25 +123,27 @@ class VisualParameters(ScoredBy):
 # --- learning ----------------------------------------------------------------------------------
 
 
-def train_learner(cases: Sequence, rng: np.random.Generator, params, max_epochs: int):
+def train_learner(cases: Sequence, rng: np.random.Generator, params, max_epochs: int, kernel=None):
     """A learner trained as :func:`cross_validate` trains each fold's: shuffled passes over
-    *cases* until one makes no wrong recommendation or *max_epochs* are done.
-    Returns ``(learner, wrong recommendations per pass)``."""
+    *cases* until one makes no wrong recommendation or *max_epochs* are done; *kernel*
+    builds its feature families. Returns ``(learner, wrong recommendations per pass)``."""
     from ..vision.learner import VisualContextLearner, train_passes
 
-    learner = VisualContextLearner(np.random.default_rng(int(rng.integers(2**63))), params)
+    learner = VisualContextLearner(np.random.default_rng(int(rng.integers(2**63))), params, kernel=kernel)
     return learner, train_passes(learner, cases, rng, max_epochs)
 
 
 def learning_task(task: tuple) -> dict:
-    """``("cross_validate" | "train", cases, seed, params, folds, max_epochs)`` (a map_tasks task)."""
+    """``("cross_validate" | "train", cases, seed, params, folds, max_epochs, plugins)`` (a
+    map_tasks task; *plugins*: the schedule's, whose feature families the learner may use)."""
     from ..vision.learner import cross_validate
 
-    kind, cases, seed, params, folds, max_epochs = task
+    kind, cases, seed, params, folds, max_epochs, plugins = task
+    kernel = Kernel.shared(plugins)
     if kind == "cross_validate":
         return cross_validate(cases, folds, trial_rng(seed, "visual/cross-validation", 0),
-                              params=params, max_epochs=max_epochs)
-    learner, wrong = train_learner(cases, trial_rng(seed, "visual/learner", 0), params, max_epochs)
+                              params=params, max_epochs=max_epochs, kernel=kernel)
+    learner, wrong = train_learner(cases, trial_rng(seed, "visual/learner", 0), params, max_epochs, kernel)
     return {"learner": learner.to_json(), "wrong_per_epoch": wrong}
 
 
@@ -151,13 +158,13 @@ def fold_test_families(case_families: Sequence[str], orders: Sequence, seed: int
             for fold in range(folds)]
 
 
-def load_learner(path: str | Path, rng: np.random.Generator):
-    """A learner saved by this experiment (``visual_learner.json``); a file that does not
-    parse raises ModelError naming it."""
+def load_learner(path: str | Path, rng: np.random.Generator, kernel=None):
+    """A learner saved by this experiment (``visual_learner.json``; *kernel* builds its
+    feature families); a file that does not parse raises ModelError naming it."""
     from ..vision.learner import VisualContextLearner
 
     try:
-        return VisualContextLearner.from_json(read_json(path), rng)
+        return VisualContextLearner.from_json(read_json(path), rng, kernel=kernel)
     except ModelError as exc:
         if str(path) in str(exc):
             raise
@@ -231,7 +238,7 @@ def grasp_stats(rows: Sequence[dict]) -> dict:
 
 
 def check_visual(kernel, schedule, params: VisualParameters) -> None:
-    """``ExperimentSpec.check``: a simulated hand, and object families the plugins know."""
+    """``ExperimentSpec.check``: a simulated hand, and object and feature families the plugins know."""
     check_simulated_hand(kernel, schedule, params)
     known = kernel.object_families
     for where, names in (("data.objects", params.data.objects), ("grasp_families", params.grasp_families)):
@@ -239,6 +246,17 @@ def check_visual(kernel, schedule, params: VisualParameters) -> None:
             if name not in known:
                 raise ScheduleError(unknown_name("object family", name, known,
                                                  where=f"{source_of(schedule)}: parameters.{where}[{i}]"))
+    check_features(kernel, schedule, params.learner, "parameters.learner")
+
+
+def check_features(kernel, schedule, learner: LearnerModel, where: str) -> None:
+    """Every name in *learner*'s ``features`` is a visual feature family some plugin contributes."""
+    known = kernel.visual_feature_families
+    for i, name in enumerate(learner.features):
+        if name not in known:
+            raise ScheduleError(unknown_name("visual feature family", name, known,
+                                             where=f"{source_of(schedule)}: {where}.features[{i}]")
+                                + " (plugins contribute them through cb_visual_features)")
 
 
 def run(context: RunContext) -> dict:
@@ -256,13 +274,14 @@ def run(context: RunContext) -> dict:
     started = time.perf_counter()
     cases = data.cases()
     learner_params = params.learner.params()
-    tasks = [(kind, cases, context.seed, learner_params, params.folds, params.max_epochs)
+    tasks = [(kind, cases, context.seed, learner_params, params.folds, params.max_epochs, world_config.plugins)
              for kind in ("cross_validate", "train")]
     with progress_bar(len(tasks), "visual learning", context.progress) as bar:
         cv, trained = map_tasks(learning_task, tasks, context.executor,
                                 on_result=lambda i, r: bar.update())
     write_json(context.out / "visual_learner.json", trained["learner"])
-    learner = load_learner(context.out / "visual_learner.json", trial_rng(context.seed, "visual/recommend", 0))
+    learner = load_learner(context.out / "visual_learner.json", trial_rng(context.seed, "visual/recommend", 0),
+                           world_config.kernel())
     timing["learning_s"] = time.perf_counter() - started
 
     started = time.perf_counter()
@@ -494,7 +513,7 @@ def fig13_mixtures(path: Path, learner, per_type: int) -> Path:
         top.set_xticks([-180, -90, 0, 90, 180]), top.set_yticks([-180, -90, 0, 90, 180])
         top.set_xlabel("feature orientation theta_f (deg, image)", fontsize=8)
         top.set_ylabel("hand orientation theta_h (deg, image)", fontsize=8)
-        top.set_title(f"{g}-fingered grasp, feature {fid} (order {model.feature.order})\nKSD {model.ksd:.2f}, "
+        top.set_title(f"{g}-fingered grasp, feature {fid} (order {learner.order(g, fid)})\nKSD {model.ksd:.2f}, "
                       f"present in {len(rows)} {g}-fingered cases", fontsize=8)
         density = model.mixture.density(circle)
         radius = 1.0 + density / max(float(density.max()), 1e-12)

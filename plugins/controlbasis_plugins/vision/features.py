@@ -37,15 +37,12 @@ from typing import Any
 import numpy as np
 
 from controlbasis.errors import VisionError
+from controlbasis.vision import NoSalientPoints
 
 from .filters import ORDER_SLICES, TEXEL_WEIGHTS, FilterBank, edgel_vector, orientation, texel_vector
 
 PRIMITIVE_KINDS: tuple[str, ...] = ("edgel", "texel")
 _CHANNELS_PER_SCALE = {"edgel": 2, "texel": 9}
-
-
-class NoSalientPoints(VisionError):
-    """An image without edges inside the border: nothing to measure a feature at."""
 
 
 def _wrap(theta: float) -> float:

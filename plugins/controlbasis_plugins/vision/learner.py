@@ -10,6 +10,10 @@ predicts with; its correct/wrong record gives ``KSD_f`` and ``t_f``. The mixture
 refit on the cases where ``s_f >= t_f``, the ones the feature is consulted in, and the
 mode, record, ``KSD_f`` and ``t_f`` follow from the refit (``fit_on_consulted``).
 
+Features come from the visual feature families ``params.features`` names, which the
+learner builds through the kernel (``cb_visual_features``; the built-ins ``edgel`` and
+``texel`` are :mod:`.families`); it never looks inside a feature.
+
 Orientations are radians in image coordinates (see :mod:`.filters`); errors are taken
 modulo the object's symmetry ``2 pi / order``.
 """
@@ -26,18 +30,10 @@ from typing import Any
 
 import numpy as np
 
-from controlbasis.errors import ModelError, VisionError
+from controlbasis.errors import ModelError, PluginError, VisionError
+from controlbasis.vision import NoSalientPoints, VisualFeatureFamily, VisualSettings
 
-from .features import (
-    Feature,
-    ImageResponses,
-    NoSalientPoints,
-    evaluate_all,
-    expand,
-    measure_image,
-    random_primitive,
-)
-from .filters import FilterBank, validate_image
+from .filters import validate_image
 from .selection import FeatureScore, ks_distance, prediction_mode, select_feature
 from .vonmises import VonMisesMixture, select_mixture, wrap_angle
 
@@ -150,9 +146,16 @@ class LearnerParams:
     # image's, the expectation for an image like this one rather than for any image the
     # feature fires on.
     type_neighbours: int = 0
+    # The visual feature families (cb_visual_features) new features are sampled from, uniformly.
+    features: tuple[str, ...] = ("edgel", "texel")
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "sigmas", tuple(float(s) for s in self.sigmas))
+        names = self.features
+        if (isinstance(names, str) or not isinstance(names, (tuple, list)) or not names
+                or not all(isinstance(n, str) for n in names) or len(set(names)) != len(names)):
+            raise ModelError(f"learner parameter features must be distinct family names, at least one, got {names!r}")
+        object.__setattr__(self, "features", tuple(names))
         if self.prune_clock not in ("shared", "per_type"):
             raise ModelError(f"learner parameter prune_clock must be 'shared' or 'per_type', got {self.prune_clock!r}")
         k = self.type_neighbours
@@ -168,6 +171,7 @@ class LearnerParams:
     def to_json(self) -> dict[str, Any]:
         data = asdict(self)
         data["sigmas"] = list(self.sigmas)
+        data["features"] = list(self.features)
         return data
 
     @classmethod
@@ -183,12 +187,34 @@ class LearnerParams:
         except (TypeError, ValueError) as exc:
             raise ModelError(f"bad learner parameters: {exc}") from None
 
+    def settings(self) -> VisualSettings:
+        """What the feature families are built with."""
+        return VisualSettings(self.sigmas, self.n_salient, self.min_part_distance, self.max_part_distance)
+
+
+def build_families(params: LearnerParams, kernel: Any = None) -> tuple[VisualFeatureFamily, ...]:
+    """The families ``params.features`` names, built by *kernel* (default
+    :meth:`Kernel.shared() <controlbasis.Kernel.shared>`); unknown names raise ScheduleError."""
+    if kernel is None:
+        from controlbasis.kernel import Kernel
+
+        kernel = Kernel.shared()
+    settings = params.settings()
+    families = tuple(kernel.visual_feature_family(name, settings, where=f"learner.features[{i}]")
+                     for i, name in enumerate(params.features))
+    for name, family in zip(params.features, families):
+        if not isinstance(family, VisualFeatureFamily) or family.name != name:
+            raise PluginError(f"visual feature family {name!r}: build() must return a VisualFeatureFamily named "
+                              f"{name!r}, got {family!r}")
+    return families
+
 
 @dataclass
 class _Model:
-    """A feature, its measurements on every stored case, and its prediction model."""
+    """A feature of a family, its measurements on every stored case, and its prediction model."""
 
-    feature: Feature
+    feature: Any
+    family: str
     presence: list[float] = field(default_factory=list)
     orientation: list[float] = field(default_factory=list)
     mixture: VonMisesMixture | None = None
@@ -202,27 +228,49 @@ class _Model:
 
 
 class VisualContextLearner:
-    """Feature sets for two- and three-fingered grasps, learned from grasping cases."""
+    """Feature sets for two- and three-fingered grasps, learned from grasping cases.
 
-    def __init__(self, rng: np.random.Generator, params: LearnerParams | None = None) -> None:
+    *kernel* builds the feature families ``params.features`` names (default
+    :meth:`Kernel.shared() <controlbasis.Kernel.shared>`)."""
+
+    def __init__(self, rng: np.random.Generator, params: LearnerParams | None = None, *, kernel: Any = None) -> None:
         self.rng = rng
         self.params = params or LearnerParams()
-        self.bank = FilterBank(self.params.sigmas)
+        self.families = build_families(self.params, kernel)
+        self._family = {f.name: f for f in self.families}
+        # Families whose measure (evaluate) compare equal share one call: see VisualFeatureFamily.
+        self._measures = tuple(_distinct(f.measure for f in self.families))
+        self._evaluates = tuple(_distinct(f.evaluate for f in self.families))
+        self._measure_of = {f.name: self._measures.index(f.measure) for f in self.families}
+        self._evaluate_of = {f.name: self._evaluates.index(f.evaluate) for f in self.families}
+        for f in self.families:
+            if any(g.evaluate == f.evaluate and g.measure != f.measure for g in self.families):
+                raise VisionError(f"feature families sharing {f.name!r}'s evaluate must share its measure")
         self.cases: list[Case] = []
         self.sets: dict[str, dict[str, _Model]] = {g: {} for g in GRASP_TYPES}
         self.n_learned = 0
         self.n_seen = {g: 0 for g in GRASP_TYPES}  # cases learned per grasp type (the per-type clock)
         self._next_id = 0
-        self._cache: OrderedDict[int, ImageResponses] = OrderedDict()
+        self._cache: OrderedDict[int, tuple[Any, ...]] = OrderedDict()
         self._index: dict[str, int] = {}  # _case_key -> index in self.cases
 
     # -- queries -------------------------------------------------------------------------
 
-    def measure(self, image: np.ndarray) -> ImageResponses:
-        """Filter *image* and find its salient points."""
-        return measure_image(image, self.bank, n_salient=self.params.n_salient)
+    def measure(self, image: np.ndarray) -> tuple[Any, ...]:
+        """*image* measured by each distinct ``measure`` of the families (see
+        :class:`~controlbasis.vision.VisualFeatureFamily`), in family order."""
+        return tuple(measure(image) for measure in self._measures)
 
-    def features(self, grasp_type: str) -> dict[str, Feature]:
+    def responses(self, measured: tuple[Any, ...], family: str) -> Any:
+        """The responses of *family* in *measured* (:meth:`measure` output)."""
+        return measured[self._measure_of[family]]
+
+    def order(self, grasp_type: str, feature_id: str) -> int:
+        """The order of a feature (1: a primitive)."""
+        model = self._set(grasp_type)[feature_id]
+        return self._family[model.family].order(model.feature)
+
+    def features(self, grasp_type: str) -> dict[str, Any]:
         """The current features of one grasp type, by id."""
         return {fid: m.feature for fid, m in self._set(grasp_type).items()}
 
@@ -285,7 +333,7 @@ class VisualContextLearner:
             self._remember(index, responses)
             for g in GRASP_TYPES:
                 models = list(self.sets[g].values())
-                presence, theta = evaluate_all([m.feature for m in models], responses)
+                presence, theta = self._evaluate_all(models, responses)
                 for m, p, t in zip(models, presence, theta):
                     m.presence.append(float(p))
                     m.orientation.append(float(t))
@@ -321,10 +369,21 @@ class VisualContextLearner:
             raise VisionError(f"grasp_type must be one of {GRASP_TYPES}, got {grasp_type!r}")
         return self.sets[grasp_type]
 
-    def _evaluate(self, g: str, responses: ImageResponses) -> tuple[list[str], np.ndarray, np.ndarray]:
+    def _evaluate(self, g: str, measured: tuple[Any, ...]) -> tuple[list[str], np.ndarray, np.ndarray]:
         models = self._set(g)
-        presence, theta = evaluate_all([m.feature for m in models.values()], responses)
+        presence, theta = self._evaluate_all(list(models.values()), measured)
         return list(models), presence, theta
+
+    def _evaluate_all(self, models: Sequence[_Model], measured: tuple[Any, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """Presences and orientations of *models*' features: one ``evaluate`` call per
+        distinct evaluate of their families, on those features in *models*' order."""
+        presence, theta = np.zeros(len(models)), np.full(len(models), np.nan)
+        for k, evaluate in enumerate(self._evaluates):
+            rows = [i for i, m in enumerate(models) if self._evaluate_of[m.family] == k]
+            if rows:
+                responses = measured[self._measure_of[models[rows[0]].family]]
+                presence[rows], theta[rows] = evaluate([models[i].feature for i in rows], responses)
+        return presence, theta
 
     def _column(self, g: str, index: int) -> tuple[list[str], np.ndarray, np.ndarray]:
         models = self.sets[g]
@@ -419,26 +478,27 @@ class VisualContextLearner:
         """Two new features from case *index*."""
         p = self.params
         models = self.sets[g]
-        responses = self._responses(index)
-        new = [random_primitive(responses, self.rng)]
-        parents = [m for m in models.values() if m.presence[index] > 0 and m.feature.order < p.max_order]
+        measured = self._responses(index)
+        family = self.families[int(self.rng.integers(len(self.families)))]
+        new = [_Model(family.sample(self.responses(measured, family.name), self.rng), family.name)]
+        parents = [m for m in models.values() if m.presence[index] > 0 and self._family[m.family].expands
+                   and self._family[m.family].order(m.feature) < p.max_order]
         if parents:
             weights = np.array([m.presence[index] for m in parents])
             parent = parents[int(self.rng.choice(len(parents), p=weights / weights.sum()))]
-            expanded = expand(
-                parent.feature, responses, self.rng,
-                min_distance=p.min_part_distance, max_distance=p.max_part_distance,
-            )
+            family = self._family[parent.family]
+            expanded = family.expand(parent.feature, self.responses(measured, family.name), self.rng)
             if expanded is not None:
-                new.append(expanded)
+                new.append(_Model(expanded, family.name))
         ids = []
-        for feature in new:
+        for model in new:
             fid = f"{g}-{self._next_id}"
             self._next_id += 1
-            models[fid] = _Model(feature, born=self._clock(g), last_used=self._clock(g))
+            model.born = model.last_used = self._clock(g)
+            models[fid] = model
             ids.append(fid)
         for j in range(len(self.cases)):
-            presence, theta = evaluate_all(new, self._responses(j))
+            presence, theta = self._evaluate_all(new, self._responses(j))
             for fid, s, t in zip(ids, presence, theta):
                 models[fid].presence.append(float(s))
                 models[fid].orientation.append(float(t))
@@ -471,13 +531,13 @@ class VisualContextLearner:
         for fid in candidates[:excess]:
             del models[fid]
 
-    def _remember(self, index: int, responses: ImageResponses) -> None:
+    def _remember(self, index: int, responses: tuple[Any, ...]) -> None:
         self._cache[index] = responses
         self._cache.move_to_end(index)
         while len(self._cache) > self.params.cache_images:
             self._cache.popitem(last=False)
 
-    def _responses(self, index: int) -> ImageResponses:
+    def _responses(self, index: int) -> tuple[Any, ...]:
         if index in self._cache:
             self._cache.move_to_end(index)
             return self._cache[index]
@@ -490,22 +550,24 @@ class VisualContextLearner:
     def to_json(self) -> dict[str, Any]:
         """Everything needed to resume: params, cases (images as base64 float32), models."""
         return {
-            "format": "controlbasis.visual_context_learner/1",
+            "format": FORMAT,
             "params": self.params.to_json(),
             "n_learned": self.n_learned,
             "n_seen": dict(self.n_seen),
             "next_id": self._next_id,
             "cases": [_case_to_json(c) for c in self.cases],
-            "sets": {g: {fid: _model_to_json(m) for fid, m in models.items()} for g, models in self.sets.items()},
+            "sets": {g: {fid: self._model_to_json(m) for fid, m in models.items()} for g, models in self.sets.items()},
         }
 
     @classmethod
-    def from_json(cls, data: Any, rng: np.random.Generator) -> VisualContextLearner:
-        """Rebuild a learner from :meth:`to_json` output; malformed data raises ModelError."""
-        if not isinstance(data, dict) or data.get("format") != "controlbasis.visual_context_learner/1":
-            raise ModelError("not a visual context learner checkpoint (format key missing or wrong)")
+    def from_json(cls, data: Any, rng: np.random.Generator, *, kernel: Any = None) -> VisualContextLearner:
+        """Rebuild a learner from :meth:`to_json` output (its families built by *kernel*, as in
+        the constructor); malformed data raises ModelError."""
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            raise ModelError(f"not a visual context learner checkpoint (format must be {FORMAT!r}; an older "
+                             "one predates feature families: train again)")
         try:
-            learner = cls(rng, LearnerParams.from_json(data["params"]))
+            learner = cls(rng, LearnerParams.from_json(data["params"]), kernel=kernel)
             learner.n_learned = int(data["n_learned"])
             if "n_seen" in data or learner.params.prune_clock == "per_type":  # older files: shared clock only
                 learner.n_seen = {g: int(data["n_seen"][g]) for g in GRASP_TYPES}
@@ -515,10 +577,60 @@ class VisualContextLearner:
             if set(data["sets"]) != set(GRASP_TYPES):
                 raise ModelError(f"checkpoint sets must be {GRASP_TYPES}, got {sorted(data['sets'])}")
             for g, models in data["sets"].items():
-                learner.sets[g] = {str(fid): _model_from_json(m, len(learner.cases)) for fid, m in models.items()}
+                learner.sets[g] = {str(fid): learner._model_from_json(m) for fid, m in models.items()}
         except (KeyError, TypeError, ValueError, VisionError) as exc:
             raise ModelError(f"malformed learner checkpoint: {type(exc).__name__}: {exc}") from None
         return learner
+
+    def _model_to_json(self, m: _Model) -> dict[str, Any]:
+        return {
+            "family": m.family,
+            "feature": self._family[m.family].to_json(m.feature),
+            "presence": m.presence,
+            "orientation": [_float_to_json(t) for t in m.orientation],
+            "mixture": m.mixture.to_json() if m.mixture is not None else None,
+            "offset": _float_to_json(m.offset),
+            "ksd": m.ksd,
+            "threshold": _float_to_json(m.threshold),
+            "n_correct": m.n_correct,
+            "n_fitted": m.n_fitted,
+            "born": m.born,
+            "last_used": m.last_used,
+        }
+
+    def _model_from_json(self, data: dict[str, Any]) -> _Model:
+        presence = [_float_from_json(v) for v in data["presence"]]
+        orientation = [_float_from_json(v) for v in data["orientation"]]
+        if len(presence) != len(self.cases) or len(orientation) != len(self.cases):
+            raise ValueError(f"a model must hold one measurement per case ({len(self.cases)})")
+        family = data["family"]
+        if family not in self._family:
+            raise ValueError(f"feature family {family!r} is not among the learner's features {self.params.features}")
+        return _Model(
+            feature=self._family[family].from_json(data["feature"]),
+            family=family,
+            presence=presence,
+            orientation=orientation,
+            mixture=VonMisesMixture.from_json(data["mixture"]) if data["mixture"] is not None else None,
+            offset=_float_from_json(data["offset"]),
+            ksd=_float_from_json(data["ksd"]),
+            threshold=_float_from_json(data["threshold"]),
+            n_correct=int(data["n_correct"]),
+            n_fitted=int(data["n_fitted"]),
+            born=int(data["born"]),
+            last_used=int(data["last_used"]),
+        )
+
+
+FORMAT = "controlbasis.visual_context_learner/2"
+
+
+def _distinct(items: Any) -> list[Any]:
+    out: list[Any] = []
+    for item in items:
+        if item not in out:
+            out.append(item)
+    return out
 
 
 def _case_key(case: Case) -> str:
@@ -571,42 +683,6 @@ def _case_from_json(data: dict[str, Any]) -> Case:
     return Case(image, data["hand_orientation"], data["grasp_type"], data["mu0"], data["symmetry_order"])
 
 
-def _model_to_json(m: _Model) -> dict[str, Any]:
-    return {
-        "feature": m.feature.to_json(),
-        "presence": m.presence,
-        "orientation": [_float_to_json(t) for t in m.orientation],
-        "mixture": m.mixture.to_json() if m.mixture is not None else None,
-        "offset": _float_to_json(m.offset),
-        "ksd": m.ksd,
-        "threshold": _float_to_json(m.threshold),
-        "n_correct": m.n_correct,
-        "n_fitted": m.n_fitted,
-        "born": m.born,
-        "last_used": m.last_used,
-    }
-
-
-def _model_from_json(data: dict[str, Any], n_cases: int) -> _Model:
-    presence = [_float_from_json(v) for v in data["presence"]]
-    orientation = [_float_from_json(v) for v in data["orientation"]]
-    if len(presence) != n_cases or len(orientation) != n_cases:
-        raise ValueError(f"a model must hold one measurement per case ({n_cases})")
-    return _Model(
-        feature=Feature.from_json(data["feature"]),
-        presence=presence,
-        orientation=orientation,
-        mixture=VonMisesMixture.from_json(data["mixture"]) if data["mixture"] is not None else None,
-        offset=_float_from_json(data["offset"]),
-        ksd=_float_from_json(data["ksd"]),
-        threshold=_float_from_json(data["threshold"]),
-        n_correct=int(data["n_correct"]),
-        n_fitted=int(data["n_fitted"]),
-        born=int(data["born"]),
-        last_used=int(data["last_used"]),
-    )
-
-
 def _child_rng(rng: np.random.Generator) -> np.random.Generator:
     return np.random.default_rng(int(rng.integers(2**63)))
 
@@ -638,6 +714,7 @@ def cross_validate(
     *,
     params: LearnerParams | None = None,
     max_epochs: int = 3,
+    kernel: Any = None,
 ) -> dict[str, Any]:
     """k-fold cross-validation of hand-orientation prediction (the paper uses 2 folds).
 
@@ -646,7 +723,8 @@ def cross_validate(
     passes are done; then, for every test case with finite symmetry, the error of
     ``recommend_for(image, case.grasp_type)`` modulo symmetry. A missing recommendation
     counts as the largest possible error ``180 / order`` degrees. Also reports how often
-    :meth:`~VisualContextLearner.recommend` picks the case's grasp type.
+    :meth:`~VisualContextLearner.recommend` picks the case's grasp type. *kernel* builds
+    the feature families (see :class:`VisualContextLearner`).
     """
     if rng is None:
         raise VisionError("cross_validate needs a numpy Generator (rng) for determinism")
@@ -659,7 +737,7 @@ def cross_validate(
     for k in range(folds):
         train = [c for c, f in zip(cases, fold_of) if f != k]
         test = [c for c, f in zip(cases, fold_of) if f == k and c.symmetry_order is not None]
-        learner = VisualContextLearner(_child_rng(rng), params)
+        learner = VisualContextLearner(_child_rng(rng), params, kernel=kernel)
         epochs = train_passes(learner, train, rng, max_epochs)
         errors = []
         for case in test:
