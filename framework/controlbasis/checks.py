@@ -1,8 +1,9 @@
 """``check_plugin`` and the behaviour checkers: let plugin authors check their plugin the way
 the kernel will use it.
 
-``check_world``, ``check_controller`` and ``check_grasp_metric`` run what a plugin
-contributes against its contract; CI runs them over every built-in.
+``check_world``, ``check_controller``, ``check_grasp_metric`` and
+``check_visual_feature_family`` run what a plugin contributes against its contract; CI runs
+them over every built-in.
 
 In the spirit of Gymnasium's ``check_env``: register the plugin in a fresh manager (with
 the built-ins, so cross-references resolve), call every collecting hook it implements and
@@ -23,6 +24,7 @@ from .experiment import BenchmarkSpec, ExperimentSpec
 from .kernel import Kernel
 from .quality import GraspMetric, GraspMetricSpec
 from .resources import PotentialSpec, ResourceType
+from .vision import VisualFeatureFamily, VisualFeatureFamilySpec, VisualSettings
 
 _EXPECTED = {
     "cb_resource_types": ResourceType,
@@ -32,6 +34,7 @@ _EXPECTED = {
     "cb_object_families": str,
     "cb_worlds": WorldSpec,
     "cb_grasp_metrics": GraspMetricSpec,
+    "cb_visual_features": VisualFeatureFamilySpec,
 }
 
 
@@ -61,6 +64,14 @@ def check_plugin(plugin: str | ModuleType | object, *, with_builtins: bool = Tru
         impl = next(i for i in manager.hook.cb_grasp_metrics.get_hookimpls() if i.plugin is registered)
         for spec in impl.function():
             check_grasp_metric(spec.build(spec.parameters()))
+    if "cb_visual_features" in implemented:  # each family, built with the default settings, on test images
+        impl = next(i for i in manager.hook.cb_visual_features.get_hookimpls() if i.plugin is registered)
+        for spec in impl.function():
+            family = spec.build(VisualSettings())
+            if getattr(family, "name", None) != spec.name:
+                raise PluginError(f"plugin {name!r}: visual feature family {spec.name!r} builds one named "
+                                  f"{getattr(family, 'name', None)!r}")
+            check_visual_feature_family(family)
     # Cross-references: every potential's resource types must be declared by someone.
     types = kernel.resource_types
     for potential in kernel.potentials:
@@ -217,3 +228,95 @@ def check_grasp_metric(metric: Any) -> None:
             raise PluginError(f"metric {name}: a {label} grasp must give worst, not raise {exc!r}") from None
         if not (value == metric.worst or (math.isnan(value) and math.isnan(metric.worst))) or metric.score(value) != 0.0:
             raise PluginError(f"metric {name}: a {label} grasp must give worst ({metric.worst}) and score 0")
+
+
+def check_visual_feature_family(family: Any, images: Any = None, seed: int = 0, n_features: int = 4) -> None:
+    """Check the :class:`~controlbasis.vision.VisualFeatureFamily` contract on *images* (2-D
+    float grey arrays; default: a bright rectangle and a triangle on a dark ground, with
+    noise): *n_features* sampled from the first image (and, if the family expands, each
+    grown by a part, order + 1) evaluate to presences in [0, 1] and orientations finite
+    where present; a feature's values do not depend on its batch (within 1e-6); JSON
+    round trips evaluate the same (1e-9); malformed JSON raises VisionError; the same
+    *seed* gives the same features and values. Raises PluginError."""
+    import json
+    import math
+
+    import numpy as np
+
+    from .errors import VisionError
+
+    if not isinstance(family, VisualFeatureFamily):
+        missing = [n for n in ("name", "expands", "measure", "sample", "expand", "evaluate", "order", "to_json",
+                               "from_json") if not hasattr(family, n)]
+        raise PluginError(f"family {type(family).__name__}: not a VisualFeatureFamily (missing {', '.join(missing)})")
+    name = family.name
+    images = _test_images(seed) if images is None else list(images)
+
+    def evaluate(features: list, responses: Any) -> tuple:
+        presence, theta = (np.asarray(a, dtype=float) for a in family.evaluate(features, responses))
+        if presence.shape != (len(features),) or theta.shape != (len(features),):
+            raise PluginError(f"family {name}: evaluate() must return two arrays of shape ({len(features)},)")
+        if not (np.all(np.isfinite(presence)) and np.all((presence >= 0) & (presence <= 1))):
+            raise PluginError(f"family {name}: presences must lie in [0, 1], got {presence}")
+        if not np.all(np.isfinite(theta[presence > 0])):
+            raise PluginError(f"family {name}: orientations must be finite where a feature is present")
+        return presence, theta
+
+    def close(a: tuple, b: tuple, tol: float) -> bool:
+        return all(np.allclose(x, y, rtol=0, atol=tol, equal_nan=True) for x, y in zip(a, b))
+
+    def run() -> tuple:
+        rng = np.random.default_rng(seed)
+        measured = [family.measure(image) for image in images]
+        features = [family.sample(measured[0], rng) for _ in range(n_features)]
+        for feature in features:
+            if family.order(feature) != 1:
+                raise PluginError(f"family {name}: a sampled feature must have order 1")
+        if family.expands:
+            for feature in list(features):
+                grown = family.expand(feature, measured[0], rng)
+                if grown is not None:
+                    if family.order(grown) != family.order(feature) + 1:
+                        raise PluginError(f"family {name}: expand() must raise the order by one")
+                    features.append(grown)
+        values = [evaluate(features, responses) for responses in measured]
+        return features, measured, values
+
+    features, measured, values = run()
+    for responses, batch in zip(measured, values):
+        for i, feature in enumerate(features):
+            if not close(evaluate([feature], responses), (batch[0][i : i + 1], batch[1][i : i + 1]), 1e-6):
+                raise PluginError(f"family {name}: feature {i} evaluates differently alone than in a batch")
+    texts = [json.dumps(family.to_json(f), allow_nan=False) for f in features]
+    again, _, values_again = run()
+    if [json.dumps(family.to_json(f), allow_nan=False) for f in again] != texts or not all(
+            close(a, b, 0.0) for a, b in zip(values, values_again)):
+        raise PluginError(f"family {name}: the same seed gave other features or values (draw only from the rng)")
+    restored = [family.from_json(json.loads(text)) for text in texts]
+    for responses, batch in zip(measured, values):
+        if not close(evaluate(restored, responses), batch, 1e-9):
+            raise PluginError(f"family {name}: features read back from JSON evaluate differently")
+    for bad in (None, "feature", math.pi, [], {}, {"not a feature": 1}):
+        try:
+            family.from_json(bad)
+        except VisionError:
+            continue
+        except Exception as exc:  # noqa: BLE001 - the contract is "VisionError"
+            raise PluginError(f"family {name}: from_json({bad!r}) must raise VisionError, not {exc!r}") from None
+        raise PluginError(f"family {name}: from_json({bad!r}) must raise VisionError")
+
+
+def _test_images(seed: int, size: int = 96) -> list:
+    """A bright rectangle and a triangle on a dark ground, with noise (corners clockwise on
+    screen, so each is the intersection of the half-planes left of its edges)."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[0:size, 0:size] + 0.5
+    out = []
+    for corners in ([(20, 30), (76, 30), (76, 62), (20, 62)], [(40, 22), (74, 64), (22, 70)]):
+        inside = np.ones((size, size), dtype=bool)
+        for (x0, y0), (x1, y1) in zip(corners, corners[1:] + corners[:1]):
+            inside &= (x1 - x0) * (y - y0) - (y1 - y0) * (x - x0) >= 0
+        out.append((0.25 + 0.5 * inside + rng.normal(0.0, 0.02, inside.shape)).astype(np.float32))
+    return out
