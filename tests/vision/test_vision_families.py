@@ -144,7 +144,7 @@ def test_a_reduced_visual_experiment_runs_with_a_third_party_family(tmp_path, mo
                    candidates=4, max_epochs=1, oracle="false")
     text = path.read_text().replace('experiment = "visual_context"',
                                     'experiment = "visual_context"\nplugins = ["histogram_family"]', 1)
-    path.write_text(text.replace("[parameters.learner]", f"[parameters.learner]\nfeatures = {json.dumps(MIXED)}", 1))
+    path.write_text(text.replace('features = ["edgel", "texel"]', f"features = {json.dumps(MIXED)}", 1))
     summary = run(path, tmp_path / "out", workers=2)  # the learning workers reach the family by module name
     assert summary["orientation_prediction"]["n_test"] == 10 and summary["grasping"]["visual"]["n"] == 4
     saved = json.loads((tmp_path / "out" / "visual_learner.json").read_text())
