@@ -82,7 +82,7 @@ def test_fig15_counts_test_cases_in_integers_and_marks_empty_panels(tmp_path, sa
 
 
 def fake_learner(with_features: bool = True):
-    """What fig13_mixtures reads of a learner: cases, params, and per grasp type its models."""
+    """What fig13_mixtures reads of a learner: cases, params, per grasp type its models, and their orders."""
     rng = np.random.default_rng(0)
     cases = [types.SimpleNamespace(grasp_type=g, hand_orientation=float(rng.uniform(-3, 3)), symmetry_order=2)
              for g in ("two", "three") for _ in range(5)]
@@ -94,7 +94,8 @@ def fake_learner(with_features: bool = True):
                                      feature=types.SimpleNamespace(order=1), offset=0.5)
 
     sets = {g: {f"{g}-{k}": model(0.5 + 0.1 * k) for k in range(3)} for g in ("two", "three")}
-    return types.SimpleNamespace(cases=cases, sets=sets, params=types.SimpleNamespace(symmetric_offsets=True))
+    return types.SimpleNamespace(cases=cases, sets=sets, params=types.SimpleNamespace(symmetric_offsets=True),
+                                 order=lambda g, fid: sets[g][fid].feature.order)
 
 
 def test_fig13_explains_every_mark_and_says_how_many_cases(tmp_path, saved):
