@@ -21,7 +21,7 @@ from controlbasis_plugins.vision.vision_bench import synthetic_case
 
 sys.path.insert(0, str(Path(__file__).parent))  # histogram_family, importable by dotted name
 
-from histogram_family import HistogramFamily, HistogramPlugin  # noqa: E402
+from histogram_family import HistogramFamily, HistogramPlugin
 
 MIXED = ("edgel", "texel", "histogram")
 
@@ -80,6 +80,10 @@ def test_a_schedule_naming_an_unknown_family_is_refused_at_check(tmp_path):
         with pytest.raises(ScheduleError, match=r"features\[1\]: unknown visual feature family 'texl' "
                                                 r"\(did you mean 'texel'\?\)"):
             Kernel.for_schedule(schedule).check(schedule)
+    path.write_text(text.replace(default, 'features = ["edgel", "edgel"]'))
+    schedule = load_schedule(path)
+    with pytest.raises(ScheduleError, match=r"features\[1\]: 'edgel' is listed twice"):
+        Kernel.for_schedule(schedule).check(schedule)
 
 
 def test_the_checker_refuses_a_broken_family():

@@ -253,6 +253,8 @@ def check_features(kernel, schedule, learner: LearnerModel, where: str) -> None:
     """Every name in *learner*'s ``features`` is a visual feature family some plugin contributes."""
     known = kernel.visual_feature_families
     for i, name in enumerate(learner.features):
+        if name in learner.features[:i]:
+            raise ScheduleError(f"{source_of(schedule)}: {where}.features[{i}]: {name!r} is listed twice")
         if name not in known:
             raise ScheduleError(unknown_name("visual feature family", name, known,
                                              where=f"{source_of(schedule)}: {where}.features[{i}]")
