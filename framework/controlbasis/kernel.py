@@ -39,6 +39,7 @@ from .robot import Robot, load_robot
 from .schedule import Schedule, check_against, source_of
 from .supervision import RESET, Synthesis, learn_event, release_event, synthesise
 from .validation import validate
+from .vision import VisualFeatureFamily, VisualFeatureFamilySpec, VisualSettings
 
 
 _SHARED: dict[tuple, "Kernel"] = {}
@@ -134,6 +135,10 @@ class Kernel:
     @property
     def grasp_metrics(self) -> dict[str, GraspMetricSpec]:
         return {m.name: m for m in _collect(self.hook.cb_grasp_metrics(), "grasp metric")}
+
+    @property
+    def visual_feature_families(self) -> dict[str, VisualFeatureFamilySpec]:
+        return {f.name: f for f in _collect(self.hook.cb_visual_features(), "visual feature family")}
 
     @property
     def haptic_model_families(self) -> dict[str, HapticModelFamilySpec]:
@@ -288,6 +293,15 @@ class Kernel:
     def load_learner(self, name: str, data: object, *, where: str = "learner") -> Learner:
         """The learner of algorithm *name* rebuilt from its ``to_dict()`` (a checkpoint)."""
         return self.learning_algorithm(name, where=f"{where}: algorithm").from_dict(data, where)
+
+    def visual_feature_family(self, name: str, settings: VisualSettings | None = None, *,
+                              where: str = "learner.features") -> VisualFeatureFamily:
+        """Build the visual feature family *name* with *settings* (``None``: the defaults)."""
+        families = self.visual_feature_families
+        if name not in families:
+            raise ScheduleError(unknown_name("visual feature family", name, families, where=where)
+                                + " (plugins contribute them through cb_visual_features)")
+        return families[name].build(settings or VisualSettings())
 
     # --- schedules -----------------------------------------------------------------------
 
