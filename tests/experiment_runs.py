@@ -22,7 +22,7 @@ def reduced(name: str, tmp_path: Path, **trials: int) -> Path:
 def run(path: Path, out: Path, **kwargs):
     from controlbasis.artifacts import read_json
     from controlbasis.kernel import Kernel
-    from controlbasis.runner import run_schedule
+    from controlbasis.runs.runner import run_schedule
     from controlbasis.schedule import load_schedule
 
     schedule = load_schedule(path)

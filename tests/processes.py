@@ -36,7 +36,7 @@ def alive(pid: int) -> bool:
 POOL_PROGRAM_HEADER = """
 import os, sys, time
 from pathlib import Path
-from controlbasis.parallel import ExecutorConfig, map_tasks
+from controlbasis.runs.executors import ExecutorConfig, map_tasks
 
 PIDS = Path(sys.argv[1])
 

@@ -234,8 +234,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from .artifacts import read_json
-    from .parallel import executor_from_args
-    from .runner import headline, run_schedule
+    from .runs.executors import executor_from_args
+    from .runs.runner import headline, run_schedule
 
     kernel, schedule = _load(args.schedule, args.set)
     summary_path = run_schedule(
@@ -250,10 +250,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def workers_default_to_available_cpus(parser: argparse.ArgumentParser) -> None:
     """Make the ``--workers`` of a subcommand's *parser* (see
-    :func:`~controlbasis.parallel.add_executor_arguments`) default to the CPUs available
+    :func:`~controlbasis.runs.executors.add_executor_arguments`) default to the CPUs available
     to this process (its affinity mask, else ``os.cpu_count()``); ``--workers 1`` is still
     a serial run. ``run``, ``sweep`` and ``reproduce`` take it."""
-    from .parallel import available_cpus
+    from .runs.executors import available_cpus
 
     cpus = available_cpus()
     for action in parser._actions:
@@ -285,9 +285,9 @@ def _add_set_argument(parser: argparse.ArgumentParser) -> None:
 def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
     """The parser; with *plugins* not None, a kernel with the built-ins, entry points and
     *plugins* adds its plugins' subcommands (``cb_add_commands``)."""
-    from .compare import add_commands as add_compare_command
-    from .parallel import add_executor_arguments
-    from .sweep import add_commands as add_sweep_command
+    from .runs.compare import add_commands as add_compare_command
+    from .runs.executors import add_executor_arguments
+    from .runs.sweep import add_commands as add_sweep_command
 
     parser = argparse.ArgumentParser(
         prog="controlbasis",

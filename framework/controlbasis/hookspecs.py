@@ -114,7 +114,7 @@ def cb_experiments() -> list[ExperimentSpec]:
     ``[world]`` table), its optional ``check(kernel, schedule, parameters)`` refuses what the
     models cannot see (``controlbasis check`` and the runner call it before anything runs),
     and its ``run`` function receives a
-    :class:`~controlbasis.experiment.RunContext` (the kernel, the schedule, the validated
+    :class:`~controlbasis.runs.RunContext` (the kernel, the schedule, the validated
     parameters, the output directory, the seed, the resume flag and the executor) and
     returns the summary dictionary written to ``DIR/summary.json``. Independent trials run
     with ``context.map`` are saved as they finish, so a resumed run does not repeat them.

@@ -61,7 +61,7 @@ def kernel_for(schedule):
 
 
 def run(path, out, **kwargs):
-    from controlbasis.runner import run_schedule
+    from controlbasis.runs.runner import run_schedule
     from controlbasis.schedule import load_schedule
 
     schedule = load_schedule(path)

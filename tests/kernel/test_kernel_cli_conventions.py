@@ -91,7 +91,7 @@ def test_workers_default_to_the_cpus_available_to_the_process(command, monkeypat
     import os
 
     from controlbasis.cli import build_parser
-    from controlbasis.parallel import executor_from_args
+    from controlbasis.runs.executors import executor_from_args
 
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 2, 5}, raising=False)
     args = build_parser().parse_args(WORKER_COMMANDS[command])

@@ -9,7 +9,7 @@ from controlbasis import hookimpl
 from controlbasis.errors import ControlBasisError
 from controlbasis.experiment import ExperimentSpec
 from controlbasis.kernel import Kernel
-from controlbasis.runner import MANIFEST, holds_run, run_schedule
+from controlbasis.runs.runner import MANIFEST, holds_run, run_schedule
 from controlbasis.schedule import load_schedule
 
 from test_kernel_schedule import GOOD, write
@@ -180,7 +180,7 @@ def test_resumable_accepts_only_what_this_run_wrote(tmp_path):
 
 
 def test_the_headline_lists_every_policys_stats_block_but_not_the_families():
-    from controlbasis.runner import headline
+    from controlbasis.runs.runner import headline
 
     block = {"n": 40, "frac_above_0_7": 0.925, "mean_score": 0.9, "std_score": 0.2, "median_probes": 8.5}
     summary = {"seed": 3, "grasp": block, "evaluation": {"native": block, "learned": {**block, "frac_above_0_7": None},

@@ -180,7 +180,7 @@ def test_a_bad_seed_is_a_clean_usage_error(tmp_path, command, seed):
 
 @pytest.mark.parametrize("seed", [-1, 1.5, True, "3"])
 def test_run_schedule_refuses_a_bad_seed_before_it_writes(tmp_path, seed):
-    from controlbasis.runner import run_schedule
+    from controlbasis.runs.runner import run_schedule
 
     schedule = load_schedule(write(tmp_path, GOOD))
     with pytest.raises(ControlBasisError, match="seed: need a non-negative integer"):

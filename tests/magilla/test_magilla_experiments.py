@@ -6,7 +6,7 @@ import numpy as np
 
 from controlbasis.kernel import Kernel
 from controlbasis.paths import schedules_dir
-from controlbasis.runner import run_schedule
+from controlbasis.runs.runner import run_schedule
 from controlbasis.schedule import load_schedule
 from controlbasis_plugins.experiments import trials
 

@@ -9,10 +9,10 @@ import statistics
 import pytest
 from scipy.stats import wilcoxon
 
-from controlbasis import compare, sweep
 from controlbasis.cli import main
 from controlbasis.errors import ControlBasisError
-from controlbasis.parallel import ExecutorConfig
+from controlbasis.runs import compare, sweep
+from controlbasis.runs.executors import ExecutorConfig
 from controlbasis.schedule import load_schedule
 
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import json
 
 from controlbasis.kernel import Kernel
-from controlbasis.parallel import ExecutorConfig
-from controlbasis.runner import run_schedule
+from controlbasis.runs.executors import ExecutorConfig
+from controlbasis.runs.runner import run_schedule
+from controlbasis.runs.sweep import run_sweep
 from controlbasis.schedule import load_schedule
-from controlbasis.sweep import run_sweep
 
 
 def summary(path) -> dict:

@@ -13,7 +13,7 @@ import pytest
 from processes import all_gone, interruptible, pool_program
 
 from controlbasis.errors import ControlBasisError
-from controlbasis.parallel import ExecutorConfig, add_executor_arguments, executor_from_args, in_worker, map_tasks
+from controlbasis.runs.executors import ExecutorConfig, add_executor_arguments, executor_from_args, in_worker, map_tasks
 
 
 def draw(seed: int) -> list[float]:
@@ -94,7 +94,7 @@ def test_ray_executor_without_ray_is_a_clean_error(monkeypatch):
 
 CTRL_C_PROGRAM = """
 import sys, time
-from controlbasis.parallel import ExecutorConfig, map_tasks
+from controlbasis.runs.executors import ExecutorConfig, map_tasks
 
 def slow(item):
     time.sleep(60)
@@ -143,7 +143,7 @@ if __name__ == "__main__":
 def test_workers_leave_when_their_parent_is_killed_outright(tmp_path):
     """SIGKILL leaves the parent no chance to end its pool: the workers notice it is gone
     and leave, where they used to finish their task and then wait for work forever."""
-    from controlbasis.parallel import PARENT_POLL_S
+    from controlbasis.runs.executors import PARENT_POLL_S
 
     with pool_program(tmp_path, ORPHAN_PROGRAM) as (process, workers):
         process.kill()

@@ -12,10 +12,10 @@ import ray  # in the test extra: a broken install fails here rather than skippin
 
 from controlbasis.errors import ControlBasisError
 from controlbasis.kernel import Kernel
-from controlbasis.parallel import ExecutorConfig, map_tasks
-from controlbasis.runner import run_schedule
+from controlbasis.runs.executors import ExecutorConfig, map_tasks
+from controlbasis.runs.runner import run_schedule
+from controlbasis.runs.sweep import run_sweep
 from controlbasis.schedule import load_schedule
-from controlbasis.sweep import run_sweep
 
 # Ray workers are fresh interpreters that cannot import a test module by name.
 ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])

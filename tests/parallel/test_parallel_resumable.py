@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from controlbasis.errors import ControlBasisError
-from controlbasis.parallel import ExecutorConfig, resumable_map
+from controlbasis.runs.executors import ExecutorConfig, resumable_map
 
 CALLS: list[int] = []  # which tasks ran in this process (serial executor)
 KILL_AT: list[int] = []  # a task that stops the process as a kill would

@@ -12,9 +12,9 @@ import pytest
 
 from processes import all_gone, pool_program
 
-from controlbasis import sweep
 from controlbasis.errors import ControlBasisError
-from controlbasis.parallel import ExecutorConfig
+from controlbasis.runs import sweep
+from controlbasis.runs.executors import ExecutorConfig
 from controlbasis.schedule import load_schedule
 
 
@@ -126,7 +126,7 @@ def test_sweep_command(reduced_native, tmp_path, capsys):
 
 
 def test_seeds_run_serially_inside_workers_and_a_lone_seed_gets_the_executor(native_schedule, tmp_path, monkeypatch):
-    import controlbasis.runner
+    import controlbasis.runs.runner
     from controlbasis.artifacts import write_json
 
     def record_executor(kernel, schedule, out, *, seed, executor, resume, **_):
@@ -134,7 +134,7 @@ def test_seeds_run_serially_inside_workers_and_a_lone_seed_gets_the_executor(nat
                                           "pid": os.getpid(), "resume": resume})
         return out / "summary.json"
 
-    monkeypatch.setattr(controlbasis.runner, "run_schedule", record_executor)  # forked workers inherit it
+    monkeypatch.setattr(controlbasis.runs.runner, "run_schedule", record_executor)  # forked workers inherit it
     schedule, pool = load_schedule(native_schedule), ExecutorConfig("local", 2)
     sweep.run_sweep(schedule, [0, 1], tmp_path, pool, progress=False)
     for seed in (0, 1):

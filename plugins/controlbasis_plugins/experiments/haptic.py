@@ -25,9 +25,9 @@ from pydantic import Field, model_validator
 
 from controlbasis.artifacts import read_json, write_json
 from controlbasis.errors import ScheduleError, unknown_name
-from controlbasis.experiment import RunContext
 from controlbasis.kernel import Kernel
 from controlbasis.learning.qlearning import BoltzmannSchedule, QLearner
+from controlbasis.runs import RunContext
 from controlbasis.schedule import source_of
 
 from ..haptic.context_graph import ContextGraph, draw_phase_portrait

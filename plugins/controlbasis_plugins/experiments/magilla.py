@@ -26,7 +26,8 @@ from pydantic import Field
 from controlbasis import Kernel, hookimpl
 from controlbasis.control import Status
 from controlbasis.errors import ScheduleError
-from controlbasis.experiment import ExperimentSpec, RunContext
+from controlbasis.experiment import ExperimentSpec
+from controlbasis.runs import RunContext
 
 from .common import ControlModel, ScoredBy, WorldModel, stats
 from .figures import new_figure, save

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from pydantic import Field
 
-from controlbasis.experiment import RunContext
+from controlbasis.runs import RunContext
 
 from .common import ControlModel, ScoredBy, stats
 from .figures import phase_portraits, score_histograms

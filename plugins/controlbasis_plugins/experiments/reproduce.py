@@ -18,9 +18,9 @@ from pathlib import Path
 
 from controlbasis.artifacts import read_json, write_bytes
 from controlbasis.kernel import Kernel
-from controlbasis.parallel import ExecutorConfig, map_tasks
 from controlbasis.paths import schedules_dir
-from controlbasis.runner import holds_run, run_schedule
+from controlbasis.runs.executors import ExecutorConfig, map_tasks
+from controlbasis.runs.runner import holds_run, run_schedule
 from controlbasis.schedule import Schedule, load_schedule
 
 from .progress import progress_bar
@@ -356,7 +356,7 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, executor=None, p
 
 
 def command(args) -> int:
-    from controlbasis.parallel import executor_from_args
+    from controlbasis.runs.executors import executor_from_args
 
     report = reproduce(Path(args.out), quick=args.quick, seed=args.seed, executor=executor_from_args(args),
                        progress=not args.quiet, resume=args.resume, echo=True)
@@ -366,7 +366,7 @@ def command(args) -> int:
 
 def add_command(subparsers) -> None:
     from controlbasis.cli import seed_argument
-    from controlbasis.parallel import add_executor_arguments
+    from controlbasis.runs.executors import add_executor_arguments
 
     p = subparsers.add_parser("reproduce", help="run the paper's experiments and write DIR/report.md")
     p.add_argument("--out", required=True, help="output directory")

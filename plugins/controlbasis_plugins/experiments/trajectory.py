@@ -34,7 +34,7 @@ from pydantic import Field
 
 from controlbasis.artifacts import write_bytes, write_json
 from controlbasis.errors import SupervisorError
-from controlbasis.experiment import RunContext
+from controlbasis.runs import RunContext
 
 from .common import _Strict, stats
 from .figures import score_histograms

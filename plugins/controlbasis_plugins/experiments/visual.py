@@ -43,8 +43,8 @@ from pydantic import Field
 
 from controlbasis.artifacts import read_json, write_json
 from controlbasis.errors import ModelError, ScheduleError, VisionError, unknown_name
-from controlbasis.experiment import RunContext
-from controlbasis.parallel import map_tasks
+from controlbasis.runs import RunContext
+from controlbasis.runs.executors import map_tasks
 from controlbasis.schedule import source_of
 
 from .common import ControlModel, ScoredBy, _Strict, check_simulated_hand, stats

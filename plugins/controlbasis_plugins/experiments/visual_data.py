@@ -58,7 +58,7 @@ from pydantic import Field
 
 from controlbasis.artifacts import read_json, read_npz, write_json, write_npz
 from controlbasis.errors import ModelError
-from controlbasis.parallel import ExecutorConfig, resumable_map
+from controlbasis.runs.executors import ExecutorConfig, resumable_map
 
 from ..grasp.controller import ALGORITHM as CONTROLLER_ALGORITHM
 from ..grasp.controller import ControllerParams

@@ -9,12 +9,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .artifacts import output_dir, read_json, write_json
-from .errors import ControlBasisError, ScheduleError, unknown_name
-from .experiment import CHECKPOINTS, RunContext
-from .kernel import Kernel
-from .parallel import ExecutorConfig
-from .schedule import Schedule, source_of
+from ..artifacts import output_dir, read_json, write_json
+from ..errors import ControlBasisError, ScheduleError, unknown_name
+from ..kernel import Kernel
+from ..schedule import Schedule, source_of
+from .context import CHECKPOINTS, RunContext
+from .executors import ExecutorConfig
 
 
 RUN_FORMAT = "controlbasis.run/1"

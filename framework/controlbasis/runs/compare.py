@@ -1,7 +1,7 @@
 """Paired comparison of two seed sweeps: did a change help, seed for seed?
 
 ``controlbasis compare A B`` reads the finished seeds of two sweep folders (``A/seed_<n>/
-summary.json``, as :mod:`~controlbasis.sweep` writes them; an unfinished sweep counts with
+summary.json``, as :mod:`~controlbasis.runs.sweep` writes them; an unfinished sweep counts with
 the seeds it has) and, over the seeds both hold, compares every figure whose dotted key
 matches a ``--metric`` pattern (``fnmatch``; default ``*frac_above_0_7``). Seeds fix the
 objects and setups, so the per-seed difference ``A - B`` cancels what the two runs share
@@ -30,8 +30,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .artifacts import read_json, write_bytes, write_json
-from .errors import ControlBasisError
+from ..artifacts import read_json, write_bytes, write_json
+from ..errors import ControlBasisError
 from .sweep import MANIFEST, flatten, parse_seeds
 
 COMPARE_FORMAT = "controlbasis.compare/1"

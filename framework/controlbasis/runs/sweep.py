@@ -1,7 +1,7 @@
 """Seed sweeps: one run of a schedule per seed, and the spread of every figure across seeds.
 
 ``controlbasis sweep SCHEDULE --seeds 0-9 --out DIR`` runs the schedule once per seed into
-``DIR/seed_<n>/`` (the seeds are the tasks of :func:`~controlbasis.parallel.map_tasks`; a
+``DIR/seed_<n>/`` (the seeds are the tasks of :func:`~controlbasis.runs.executors.map_tasks`; a
 seed's own trials run serially inside its worker), then writes ``DIR/sweep.json`` — mean,
 standard deviation, minimum, maximum and count of every numeric figure of the summaries —
 and ``DIR/sweep.png``. A seed whose ``summary.json`` exists is finished and never run
@@ -24,10 +24,10 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .artifacts import output_dir, read_json, write_bytes, write_json
-from .errors import ControlBasisError, ModelError
-from .parallel import ExecutorConfig, add_executor_arguments, executor_from_args, map_tasks
-from .schedule import Schedule, source_of
+from ..artifacts import output_dir, read_json, write_bytes, write_json
+from ..errors import ControlBasisError, ModelError
+from ..schedule import Schedule, source_of
+from .executors import ExecutorConfig, add_executor_arguments, executor_from_args, map_tasks
 
 SWEEP_FORMAT = "controlbasis.sweep/1"
 MANIFEST = "sweep_schedule.json"
@@ -120,7 +120,7 @@ def seed_dir(out: Path, seed: int) -> Path:
 def run_seed(task: tuple[Schedule, int, str, ExecutorConfig]) -> dict[str, Any]:
     """Run one seed of a sweep (a task of :func:`map_tasks`), its own work on the task's
     executor; returns its summary."""
-    from .kernel import Kernel
+    from ..kernel import Kernel
     from .runner import run_schedule
 
     schedule, seed, out, executor = task
@@ -177,7 +177,7 @@ def _claim(out: Path, schedule: Schedule) -> None:
             f"{out}: was swept with a different schedule than {source_of(schedule)} ({why}); "
             "sweep into another --out (or delete it)"
         )
-    from .kernel import Kernel
+    from ..kernel import Kernel
     from .runner import check_runnable
 
     check_runnable(Kernel.for_schedule(schedule), schedule)  # a schedule that cannot run claims nothing
@@ -317,7 +317,7 @@ def headline(result: Mapping[str, Any]) -> list[str]:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from .schedule import load_schedule
+    from ..schedule import load_schedule
 
     seeds = parse_seeds(args.seeds)
     schedule = load_schedule(args.schedule)

@@ -37,8 +37,8 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from .artifacts import json_data, read_json, read_npz, write_bytes, write_npz
-from .errors import ControlBasisError, ModelError
+from ..artifacts import json_data, read_json, read_npz, write_bytes, write_npz
+from ..errors import ControlBasisError, ModelError
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -205,7 +205,7 @@ def _ray_map(function, items: Sequence, config: ExecutorConfig, on_result) -> li
         if config.address:
             _check_reachable(config.address)
         options: dict[str, Any] = {"address": config.address} if config.address else {"num_cpus": config.workers}
-        from .plugins import PLUGINS_ENV
+        from ..plugins import PLUGINS_ENV
 
         if os.environ.get(PLUGINS_ENV):  # the -p plugins, for workers on any node
             options["runtime_env"] = {"env_vars": {PLUGINS_ENV: os.environ[PLUGINS_ENV]}}
