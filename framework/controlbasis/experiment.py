@@ -6,17 +6,17 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel
+
+from .validation import StrictModel
 
 if TYPE_CHECKING:
     from .kernel import Kernel
     from .schedule import Schedule
 
 
-class NoParameters(BaseModel):
+class NoParameters(StrictModel):
     """The parameter model of an experiment that takes no ``[parameters]``."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 @dataclass(frozen=True)

@@ -11,28 +11,24 @@ import os
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from .errors import RobotError, unknown_name
 from .paths import robots_dir
 from .resources import Effector, Sensor
-from .validation import LocatedValueError, read_toml, validate
+from .validation import LocatedValueError, StrictModel, read_toml, validate
 
 _NAME = r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*$"
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class EffectorModel(_Strict):
+class EffectorModel(StrictModel):
     name: str = Field(pattern=_NAME)
     type: str
     label: str = Field(pattern=_NAME)
     joints: tuple[str, ...] = ()
 
 
-class SensorModel(_Strict):
+class SensorModel(StrictModel):
     name: str = Field(pattern=_NAME)
     type: str
     label: str = Field(pattern=_NAME)
@@ -40,7 +36,7 @@ class SensorModel(_Strict):
     link: str | None = None
 
 
-class RobotModel(_Strict):
+class RobotModel(StrictModel):
     """The contents of ``robot.toml``."""
 
     name: str = Field(pattern=_NAME)

@@ -13,18 +13,11 @@ import fnmatch
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 
-from pydantic import (
-    BaseModel,
-    ConfigDict,
-    Field,
-    Strict,
-    field_validator,
-    model_validator,
-)
+from pydantic import Field, Strict, field_validator, model_validator
 
 from .errors import ScheduleError, did_you_mean, unknown_name
 from .robot import absolute, is_robot_path
-from .validation import LocatedValueError, read_toml, validate
+from .validation import LocatedValueError, StrictModel, read_toml, validate
 
 if TYPE_CHECKING:
     from .resources import ControlBasis
@@ -40,41 +33,37 @@ RESERVED_EVENTS = ("reset",)
 """Event names a stage may not end on: ``reset`` ends every trial (see :mod:`.supervision`)."""
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
 # --- DEDS rules ----------------------------------------------------------------------
 
 
-class ExclusiveEffectors(_Strict):
+class ExclusiveEffectors(StrictModel):
     """Two running controllers never share an effector."""
 
     kind: Literal["exclusive_effectors"]
 
 
-class MaxRunning(_Strict):
+class MaxRunning(StrictModel):
     """At most ``count`` controllers run at the same time."""
 
     kind: Literal["max_running"]
     count: Int = Field(ge=1)
 
 
-class MinEngagedForRelease(_Strict):
+class MinEngagedForRelease(StrictModel):
     """A finger may be released only while at least ``count`` fingers are engaged."""
 
     kind: Literal["min_engaged_for_release"]
     count: Int = Field(ge=1)
 
 
-class ForbidTogether(_Strict):
+class ForbidTogether(StrictModel):
     """The listed controllers (glob patterns) never all run at once (a forbidden state)."""
 
     kind: Literal["forbid_together"]
     controllers: tuple[str, ...] = Field(min_length=2)
 
 
-class Precedes(_Strict):
+class Precedes(StrictModel):
     """Controllers matching ``then`` may start only after one matching ``first`` converged."""
 
     kind: Literal["precedes"]
@@ -91,7 +80,7 @@ Rule = Annotated[
 # --- stages, learning, trials -----------------------------------------------------------
 
 
-class Until(_Strict):
+class Until(StrictModel):
     """How a stage ends: on an event a learner raises, after a number of trials, or both
     (whichever comes first). The stage's end event is ``event`` or ``<stage>.done``."""
 
@@ -112,7 +101,7 @@ class Until(_Strict):
         return self
 
 
-class Stage(_Strict):
+class Stage(StrictModel):
     """A stage of development: the controllers (glob patterns) and learners it unlocks."""
 
     name: str = Field(pattern=_NAME)
@@ -127,7 +116,7 @@ class Stage(_Strict):
         return self.until.event or f"{self.name}.done"
 
 
-class Learning(_Strict):
+class Learning(StrictModel):
     """Q-learning with Boltzmann exploration (temperature per trial:
     ``max(temperature_min, temperature_start * temperature_decay ** trial)``); ``initial_q``
     is the value of untried actions (optimistic when at the largest reward); with
@@ -161,7 +150,7 @@ class Learning(_Strict):
         return self
 
 
-class Trials(_Strict):
+class Trials(StrictModel):
     """Trial counts: model-building epochs per controller and family (tau), training and
     evaluation trials, and the probe timeout of one trial."""
 
@@ -171,7 +160,7 @@ class Trials(_Strict):
     timeout_probes: Int = Field(default=50, ge=1)
 
 
-class Schedule(_Strict):
+class Schedule(StrictModel):
     """A whole schedule file."""
 
     name: str = Field(pattern=_NAME)

@@ -1,4 +1,5 @@
-"""Turning pydantic validation errors into one clear controlbasis message."""
+"""Tables read from files: :class:`StrictModel`, their base, and pydantic validation errors
+turned into one clear controlbasis message (:func:`validate`)."""
 
 from __future__ import annotations
 
@@ -41,6 +42,53 @@ class LocatedValueError(ValueError):
     @property
     def has_value(self) -> bool:
         return self.value is not LocatedValueError._NOTHING
+
+
+class StrictModel(pydantic.BaseModel):
+    """The base of a table read from a file (a schedule, a robot, an experiment's parameters).
+
+    * No unknown keys: a misspelt key is an error (:func:`validate` adds a did-you-mean).
+    * Frozen: a validated table is a value; ``model_copy(update=...)`` makes another.
+    * A number or a boolean is the file's own type: for a field annotated ``bool``, ``int``
+      or ``float``, ``"50"`` is not 50 ("expected a number"), ``1`` is not true ("expected
+      true or false"), ``2.5`` is not an integer ("expected an integer"); an integer may
+      stand for a float. A field that declares pydantic's own ``Strict()`` keeps pydantic's
+      check and message ("Input should be a valid integer").
+
+    The types are checked for the table as a whole, before its fields (a field validator
+    cannot sit on a union's tag): the first field in order that breaks them is the error,
+    and a table with an unknown key is left to report that key first.
+    """
+
+    model_config = pydantic.ConfigDict(extra="forbid", frozen=True)
+
+    @pydantic.model_validator(mode="before")
+    @classmethod
+    def _no_coercion(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        keys = {field.alias or name: field for name, field in cls.model_fields.items()}
+        if not data.keys() <= keys.keys():
+            return data
+        for key, field in keys.items():
+            if key in data and (problem := _coerced(field, data[key])):
+                raise LocatedValueError((key,), problem, data[key])
+        return data
+
+
+def _coerced(field: Any, value: Any) -> str:
+    """What is wrong with *value* for a plain ``bool``, ``int`` or ``float`` *field* that
+    pydantic would coerce ("" if nothing)."""
+    expected = field.annotation
+    if any(isinstance(m, pydantic.Strict) for m in field.metadata):
+        return ""
+    if expected is bool and not isinstance(value, bool):
+        return "expected true or false"
+    if expected in (int, float) and isinstance(value, (str, bool)):
+        return "expected a number"
+    if expected is int and isinstance(value, float):
+        return "expected an integer"
+    return ""
 
 
 _ARRAY_TYPES = {"tuple_type", "list_type", "set_type", "frozen_set_type"}

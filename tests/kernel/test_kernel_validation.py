@@ -3,32 +3,28 @@
 from typing import Annotated, Literal, Optional, Union
 
 import pytest
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, Strict, ValidationError, model_validator
 
 from controlbasis.errors import ScheduleError
-from controlbasis.validation import LocatedValueError, validate
+from controlbasis.validation import LocatedValueError, StrictModel, validate
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
-
-class Camera(_Strict):
+class Camera(StrictModel):
     noise_std: float = 0.0
     blur_sigma: float = 0.0
 
 
-class Square(_Strict):
+class Square(StrictModel):
     kind: Literal["square"] = "square"
     side: float = 1.0
 
 
-class Disc(_Strict):
+class Disc(StrictModel):
     kind: Literal["disc"] = "disc"
     radius: float = 1.0
 
 
-class Settings(_Strict):
+class Settings(StrictModel):
     camera: Optional[Camera] = None
     cameras: dict[str, Camera] = {}
     shapes: list[Annotated[Union[Square, Disc], Field(discriminator="kind")]] = []
@@ -62,7 +58,7 @@ def test_union_tags_and_container_types_read_as_toml(data, pattern):
         validate(Settings, data, "f", ScheduleError)
 
 
-class Pair(_Strict):
+class Pair(StrictModel):
     left: int = 0
     right: int = 0
 
@@ -73,10 +69,37 @@ class Pair(_Strict):
         return self
 
 
-class Holder(_Strict):
+class Holder(StrictModel):
     pairs: list[Pair] = []
 
 
 def test_a_validators_error_about_one_key_is_reported_at_that_key():
     with pytest.raises(ScheduleError, match=r"^f: pairs\[1\]\.right: must not be less than left \(3\) \(got 1\)$"):
         validate(Holder, {"pairs": [{}, {"left": 3, "right": 1}]}, "f", ScheduleError)
+
+
+class Table(StrictModel):
+    n: int = 1
+    x: float = 0.0
+    flag: bool = False
+    exact: Annotated[int, Strict()] = 0  # pydantic's own strictness: its message stands
+
+
+@pytest.mark.parametrize("data, pattern", [
+    ({"n": "5"}, r"^f: n: expected a number \(got '5'\)$"),
+    ({"n": 2.5}, r"^f: n: expected an integer \(got 2.5\)$"),
+    ({"x": True}, r"^f: x: expected a number \(got True\)$"),
+    ({"flag": 1}, r"^f: flag: expected true or false \(got 1\)$"),
+    ({"exact": "5"}, r"^f: exact: Input should be a valid integer \(got '5'\)$"),
+    ({"flg": 1, "n": "5"}, r"^f: flg: unknown key \(did you mean 'flag'\?\) \(got 1\)$"),  # the key first
+])
+def test_a_strict_model_takes_the_files_own_types_and_no_unknown_key(data, pattern):
+    with pytest.raises(ScheduleError, match=pattern):
+        validate(Table, data, "f", ScheduleError)
+
+
+def test_a_strict_model_takes_an_integer_for_a_float_and_is_frozen():
+    table = validate(Table, {"x": 2, "n": 3, "flag": True}, "f", ScheduleError)
+    assert (table.x, type(table.x), table.n, table.flag) == (2.0, float, 3, True)
+    with pytest.raises(ValidationError, match="frozen"):
+        table.n = 4

@@ -5,31 +5,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from controlbasis import Kernel
+from controlbasis.validation import StrictModel
 
 from ..grasp.controller import ControllerParams
 from .trials import WorldConfig
-
-
-class _Strict(BaseModel):
-    """A parameter table: no unknown keys, and numbers and booleans as the file's own types
-    (``"50"`` is not 50, nor ``1`` true; an integer may stand for a float)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    @field_validator("*", mode="before")
-    @classmethod
-    def _no_coercion(cls, value, info):
-        expected = cls.model_fields[info.field_name].annotation
-        if expected is bool and not isinstance(value, bool):
-            raise ValueError("expected true or false")
-        if expected in (int, float) and isinstance(value, (str, bool)):
-            raise ValueError("expected a number")
-        if expected is int and isinstance(value, float):
-            raise ValueError("expected an integer")
-        return value
 
 
 class QualityModel(BaseModel):
@@ -54,7 +36,7 @@ class QualityModel(BaseModel):
         return {"metric": self.metric, **self.options()}
 
 
-class ScoredBy(_Strict):
+class ScoredBy(StrictModel):
     """A parameter table with a ``quality`` table; refuses the former top-level ``beta``."""
 
     quality: QualityModel = QualityModel(beta=0.75)
@@ -68,7 +50,7 @@ class ScoredBy(_Strict):
         return data
 
 
-class ControlModel(_Strict):
+class ControlModel(StrictModel):
     """The grasp controllers' tuning (see :class:`ControllerParams`; metres)."""
 
     initial_step: float = Field(default=ControllerParams.initial_step, gt=0)
@@ -113,7 +95,7 @@ def qualities(model, where: str = "parameters"):
             yield from qualities(getattr(model, name), f"{where}.{name}")
 
 
-class WorldModel(_Strict):
+class WorldModel(StrictModel):
     """The schedule's ``[world]`` table: tactile noise (m, rad)."""
 
     position_noise: float = Field(default=0.0005, ge=0)

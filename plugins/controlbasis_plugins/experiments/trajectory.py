@@ -35,8 +35,9 @@ from pydantic import Field
 from controlbasis.artifacts import write_bytes, write_json
 from controlbasis.errors import SupervisorError
 from controlbasis.runs import RunContext
+from controlbasis.validation import StrictModel
 
-from .common import _Strict, stats
+from .common import stats
 from .figures import score_histograms
 from .haptic import HapticParameters, _models_cached, _runner, build_phase, train_phase
 from .progress import progress_bar
@@ -48,7 +49,7 @@ log = logging.getLogger("controlbasis.trajectory")
 CONDITIONS = ("native", "learned", "visual", "compound")
 
 
-class TrajectoryParameters(_Strict):
+class TrajectoryParameters(StrictModel):
     """``[parameters]`` of ``experiment = "trajectory"``: the haptic and visual experiments'
     own tables, and the stability test that ends the policy stage."""
 

@@ -46,8 +46,9 @@ from controlbasis.errors import ModelError, ScheduleError, VisionError, unknown_
 from controlbasis.runs import RunContext
 from controlbasis.runs.executors import map_tasks
 from controlbasis.schedule import source_of
+from controlbasis.validation import StrictModel as _Strict  # the public base, under this file's old name
 
-from .common import ControlModel, ScoredBy, _Strict, check_simulated_hand, stats
+from .common import ControlModel, ScoredBy, check_simulated_hand, stats
 from .figures import new_figure, save
 from .progress import progress_bar
 from .trials import TrialSetup, begin_trial, run_to_convergence, setups, trial_rng, true_score

@@ -59,10 +59,11 @@ from pydantic import Field
 from controlbasis.artifacts import read_json, read_npz, write_json, write_npz
 from controlbasis.errors import ModelError
 from controlbasis.runs.executors import ExecutorConfig, resumable_map
+from controlbasis.validation import StrictModel as _Strict  # the public base, under this file's old name
 
 from ..grasp.controller import ALGORITHM as CONTROLLER_ALGORITHM
 from ..grasp.controller import ControllerParams
-from .common import QualityModel, _Strict
+from .common import QualityModel
 from .progress import progress_bar
 from .trials import WorldConfig, run_to_convergence, trial_rng, true_score
 
