@@ -235,14 +235,14 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     from .artifacts import read_json
     from .runs.executors import executor_from_args
-    from .runs.runner import headline, run_schedule
+    from .runs.runner import headline_lines, run_schedule
 
     kernel, schedule = _load(args.schedule, args.set)
     summary_path = run_schedule(
         kernel, schedule, Path(args.out), seed=args.seed, resume=args.resume, executor=executor_from_args(args),
         progress=not args.quiet,
     )
-    for line in headline(read_json(summary_path)):
+    for line in headline_lines(kernel, schedule, read_json(summary_path)):
         print(line)
     print(f"wrote {summary_path}")
     return 0

@@ -1,4 +1,7 @@
-"""What experiment and benchmark plugins contribute (see ``cb_experiments``, ``cb_benchmarks``)."""
+"""What experiment and benchmark plugins contribute (see ``cb_experiments``, ``cb_benchmarks``).
+
+The kernel validates a schedule against these specs; what runs them is :mod:`controlbasis.runs`.
+"""
 
 from __future__ import annotations
 
@@ -20,6 +23,23 @@ class NoParameters(StrictModel):
 
 
 @dataclass(frozen=True)
+class Headline:
+    """What ``controlbasis run``, ``sweep`` and ``compare`` show first of an experiment's
+    summaries: the experiment names its figures, the run machinery knows none by name.
+
+    ``figures`` names numbers on [0, 1] in the summary's stats blocks (mappings of figures
+    over a set of trials), the main one first. ``sweep`` prints the main figure of every
+    block two levels down (``evaluation.learned``) over the seeds, and draws each named
+    figure in ``sweep.png``; ``compare`` compares every figure named like the main one
+    unless ``--metric`` names others. ``lines(summary)`` is what ``run`` prints of a
+    finished run's summary (nothing when ``None``).
+    """
+
+    figures: tuple[str, ...]
+    lines: Callable[[dict[str, Any]], list[str]] | None = None
+
+
+@dataclass(frozen=True)
 class ExperimentSpec:
     """An experiment kind: ``run(context) -> summary dict`` (*context* a
     :class:`~controlbasis.runs.RunContext`) and its parameter model.
@@ -31,6 +51,8 @@ class ExperimentSpec:
     parameters, raises :class:`~controlbasis.errors.ScheduleError` for what the models
     cannot see (a controller name the robot's basis lacks, a robot the experiment cannot
     simulate); ``controlbasis check`` and the runner call it before anything runs.
+    ``headline`` names the figures the commands show first (``None``: they show none, and
+    ``compare`` needs ``--metric``).
     """
 
     name: str
@@ -40,6 +62,7 @@ class ExperimentSpec:
     description: str = ""
     world: type[BaseModel] | None = None
     check: Callable[[Kernel, Schedule, BaseModel], None] | None = None
+    headline: Headline | None = None
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,7 @@
 """``run_schedule``: a run folder records its schedule and seed, and only that run resumes there."""
 
 import json
+import time
 import types
 
 import pytest
@@ -179,16 +180,24 @@ def test_resumable_accepts_only_what_this_run_wrote(tmp_path):
     assert seen == [(1, False), (1, True), (2, False), (2, False)]  # seed 1's state is not seed 2's
 
 
-def test_the_headline_lists_every_policys_stats_block_but_not_the_families():
-    from controlbasis.runs.runner import headline
+def test_counts_in_timing_get_rates_and_the_experiment_names_its_headline(tmp_path):
+    """The runner knows no figure by name: a rate for each integer count the experiment puts
+    in ``timing`` (a flag is no count), and the lines its ``Headline`` prints."""
+    from controlbasis.experiment import Headline
+    from controlbasis.runs.runner import headline_lines
 
-    block = {"n": 40, "frac_above_0_7": 0.925, "mean_score": 0.9, "std_score": 0.2, "median_probes": 8.5}
-    summary = {"seed": 3, "grasp": block, "evaluation": {"native": block, "learned": {**block, "frac_above_0_7": None},
-                                                        "fixed_order": {"order": ["a"]}},
-               "per_object": {"cylinder": block, "prism": {"learned": block}}, "timing": {"wall_s": 1.0}}
-    assert headline(summary) == [
-        "  grasp               0.93 above 0.7, mean score 0.900, median 8.5 probes (n=40)",
-        "  evaluation.native   0.93 above 0.7, mean score 0.900, median 8.5 probes (n=40)",
-        "  evaluation.learned  no trials, mean score 0.900, median 8.5 probes (n=40)",
-    ]
-    assert headline({"steps": 2}) == []
+    def run(context):
+        time.sleep(0.01)  # a wall time of 0.000 s has no rate
+        return {"steps": 3, "timing": {"steps": 3, "cached": True, "setup_s": 0.5}}
+
+    plugin = types.ModuleType("timed")
+    plugin.cb_experiments = hookimpl(lambda: [
+        ExperimentSpec("count", run=run), ExperimentSpec("told", run=run, headline=Headline(
+            ("steps",), lambda summary: [f"  {summary['steps']} steps"]))])
+    schedule = load_schedule(write(tmp_path, SCHEDULE))
+    kernel = Kernel.for_schedule(schedule, plugins=[plugin], builtins=(), entry_points=False)
+    summary = json.loads(run_schedule(kernel, schedule, tmp_path / "run", progress=False).read_text())
+    assert sorted(summary["timing"]) == ["cached", "setup_s", "steps", "steps_per_s", "wall_s"]
+    assert headline_lines(kernel, schedule, summary) == []
+    told = schedule.model_copy(update={"experiment": "told"})
+    assert headline_lines(kernel, told, summary) == ["  3 steps"]

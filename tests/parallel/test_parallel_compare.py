@@ -21,8 +21,8 @@ def _sweep_folder(root, name, figures: dict[int, float], schedule: dict | None =
     folder = root / name
     for seed, value in figures.items():
         (folder / f"seed_{seed}").mkdir(parents=True)
-        summary = {"seed": seed, "evaluation": {"learned": {"frac_above_0_7": value, "n": 100},
-                                                "native": {"frac_above_0_7": 0.8}}}
+        summary = {"seed": seed, "experiment": "native",  # whose headline names frac_above_0_7 first
+                   "evaluation": {"learned": {"frac_above_0_7": value, "n": 100}, "native": {"frac_above_0_7": 0.8}}}
         summary.update((extra or {}).get(seed, {}))
         (folder / f"seed_{seed}" / "summary.json").write_text(json.dumps(summary))
     (folder / "seed_99").mkdir()  # an unfinished seed: no summary yet
@@ -230,3 +230,14 @@ def test_the_figure_title_names_a_folder_given_as_dot(tmp_path, monkeypatch):
                                                                            original(ax, text, *args, **kw))[1])
     compare.plot_comparison(tmp_path / "c.png", compare.compare_sweeps(".", "../theirs"))
     assert titles == ["A = mine, B = theirs"]
+
+
+def test_without_metric_an_experiment_without_a_headline_is_a_clear_error(tmp_path):
+    extra = {s: {"experiment": "orientation_study"} for s in B}
+    a, b = _sweep_folder(tmp_path, "a", A, extra=extra), _sweep_folder(tmp_path, "b", B, extra=extra)
+    with pytest.raises(ControlBasisError, match=r"experiment 'orientation_study' names no headline figures .*--metric"):
+        compare.compare_sweeps(a, b)
+    assert list(compare.compare_sweeps(a, b, ["*native*"])["metrics"]) == ["evaluation.native.frac_above_0_7"]
+    (a / "seed_0" / "summary.json").write_text(json.dumps({"seed": 0}))
+    with pytest.raises(ControlBasisError, match="a summary names no experiment: name the figures"):
+        compare.compare_sweeps(a, b)

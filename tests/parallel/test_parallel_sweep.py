@@ -175,8 +175,11 @@ def test_the_figure_says_which_bars_have_fewer_seeds(tmp_path, monkeypatch):
         labels.extend(names or []), original(ax, ticks, names, **kw))[1])
     stats = {"mean": 0.5, "std": 0.1, "min": 0.4, "max": 0.6}
     sweep.plot_sweep(tmp_path / "sweep.png", {"all.frac_above_0_7": {**stats, "n": 3},
-                                              "triangles.frac_above_0_7": {**stats, "n": 2}})
+                                              "triangles.frac_above_0_7": {**stats, "n": 2}},
+                     figures=("frac_above_0_7", "mean_score"))
     assert labels == ["all", "triangles (n=2)"]
+    sweep.plot_sweep(tmp_path / "none.png", {"all.frac_above_0_7": {**stats, "n": 3}})  # no headline figures
+    assert (tmp_path / "none.png").read_bytes()[:4] == b"\x89PNG" and len(labels) == 2
 
 
 def test_resume_is_accepted_as_run_and_reproduce_take_it(native_schedule, tmp_path, monkeypatch):
@@ -264,12 +267,13 @@ def test_the_headline_lists_each_policys_fraction_and_says_where_seeds_are_fewer
         "per_object.cylinder.learned.frac_above_0_7": stats(1.0, 0.0, 3),
         "evaluation.learned.frac_above_0_7": stats(0.93, None, 1),
     }}
-    assert sweep.headline(result) == [
+    assert sweep.headline(result, "frac_above_0_7") == [
         "frac_above_0_7 over 3 seeds (mean +- std, min-max):",
         "  evaluation.native   0.850 +- 0.030  (0.75-0.95)",
         "  evaluation.learned  0.930           (0.83-1.03, n=1)",
     ]
-    assert sweep.headline({"seeds": [0], "metrics": {"timing.wall_s": stats(3.0, None, 1)}}) == []
+    assert sweep.headline({"seeds": [0], "metrics": {"timing.wall_s": stats(3.0, None, 1)}}, "frac_above_0_7") == []
+    assert sweep.headline(result, None) == []  # an experiment without a headline
 
 
 def test_the_run_command_prints_each_policys_figures(reduced_native, tmp_path, capsys):

@@ -3,7 +3,8 @@
 ``controlbasis compare A B`` reads the finished seeds of two sweep folders (``A/seed_<n>/
 summary.json``, as :mod:`~controlbasis.runs.sweep` writes them; an unfinished sweep counts with
 the seeds it has) and, over the seeds both hold, compares every figure whose dotted key
-matches a ``--metric`` pattern (``fnmatch``; default ``*frac_above_0_7``). Seeds fix the
+matches a ``--metric`` pattern (``fnmatch``; default ``*<main>``, the main headline figure
+of the experiment the summaries ran, :class:`~controlbasis.experiment.Headline`). Seeds fix the
 objects and setups, so the per-seed difference ``A - B`` cancels what the two runs share
 and is far less noisy than the difference of the two means. For each figure:
 
@@ -35,7 +36,6 @@ from ..errors import ControlBasisError
 from .sweep import MANIFEST, flatten, parse_seeds
 
 COMPARE_FORMAT = "controlbasis.compare/1"
-DEFAULT_METRICS = ("*frac_above_0_7",)
 _SEED_DIR = re.compile(r"seed_(\d+)")
 
 
@@ -124,11 +124,13 @@ def paired_stats(a: Sequence[float], b: Sequence[float]) -> dict[str, Any]:
     }
 
 
-def compare_sweeps(a: str | Path, b: str | Path, metrics: Sequence[str] = DEFAULT_METRICS,
+def compare_sweeps(a: str | Path, b: str | Path, metrics: Sequence[str] | None = None,
                    seeds: Sequence[int] | None = None) -> dict[str, Any]:
     """The paired comparison of sweep folders *a* and *b* (module docstring) as a JSON-able
-    dict; *seeds* restricts it to those seeds (each must be finished in both)."""
+    dict; *metrics* (default :func:`headline_patterns`) the patterns of the figures to
+    compare, *seeds* restricts it to those seeds (each must be finished in both)."""
     runs = {"a": seed_summaries(a), "b": seed_summaries(b)}
+    metrics = metrics or headline_patterns(runs, (a, b))
     common = sorted(runs["a"].keys() & runs["b"].keys())
     if seeds is not None:
         missing = {side: sorted(set(seeds) - set(found)) for side, found in runs.items()}
@@ -170,6 +172,30 @@ def compare_sweeps(a: str | Path, b: str | Path, metrics: Sequence[str] = DEFAUL
         "figures_only_a": [key for key in matching["a"] if key not in matching["b"]],
         "figures_only_b": [key for key in matching["b"] if key not in matching["a"]],
     }
+
+
+def headline_patterns(runs: Mapping[str, Mapping[int, Mapping[str, Any]]],
+                      folders: Sequence[str | Path]) -> tuple[str, ...]:
+    """``*<main>`` for the main headline figure of each experiment the summaries in *runs*
+    (``side -> seed -> summary``) ran, found among the plugins the *folders*' schedule
+    records name; a ControlBasisError when one names none, or a summary no experiment."""
+    from ..kernel import Kernel
+    from .runner import experiment_headline
+
+    experiments = [summary.get("experiment") for side in runs.values() for summary in side.values()]
+    if not all(isinstance(name, str) for name in experiments):
+        raise ControlBasisError("a summary names no experiment: name the figures to compare with --metric")
+    plugins = dict.fromkeys(plugin for folder in folders if (Path(folder) / MANIFEST).is_file()
+                            for plugin in _recorded_schedule(Path(folder) / MANIFEST).get("plugins") or ())
+    kernel = Kernel(tuple(plugins))
+    patterns = []
+    for experiment in dict.fromkeys(experiments):
+        headline = experiment_headline(kernel, experiment)
+        if headline is None or not headline.figures:
+            raise ControlBasisError(f"experiment {experiment!r} names no headline figures (or no loaded plugin "
+                                    "has it): name the figures to compare with --metric")
+        patterns.append(f"*{headline.figures[0]}")
+    return tuple(dict.fromkeys(patterns))
 
 
 def format_table(result: Mapping[str, Any]) -> str:
@@ -262,7 +288,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     seeds = parse_seeds(args.seeds) if args.seeds else None
     if args.save and Path(args.save).suffix != ".json":
         raise ControlBasisError(f"--save {args.save}: name a .json file (the figure goes beside it, as .png)")
-    result = compare_sweeps(args.a, args.b, args.metric or DEFAULT_METRICS, seeds)
+    result = compare_sweeps(args.a, args.b, args.metric, seeds)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
@@ -282,7 +308,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("a", help="sweep folder A (a sweep's --out)")
     p.add_argument("b", help="sweep folder B, the reference")
     p.add_argument("--metric", action="append",
-                   help="fnmatch pattern of dotted figure keys, repeatable (default '*frac_above_0_7')")
+                   help="fnmatch pattern of dotted figure keys, repeatable (default: '*' and the main "
+                        "headline figure of the experiment the sweeps ran)")
     p.add_argument("--seeds", help="only these seeds, e.g. '10-29' (each finished in both)")
     p.add_argument("--json", action="store_true", help="print JSON instead of the table")
     p.add_argument("--save", metavar="FILE.json", help="also write the JSON there and the figure beside it (.png)")

@@ -11,6 +11,7 @@ from typing import Any
 
 from ..artifacts import output_dir, read_json, write_json
 from ..errors import ControlBasisError, ScheduleError, unknown_name
+from ..experiment import Headline
 from ..kernel import Kernel
 from ..schedule import Schedule, source_of
 from .context import CHECKPOINTS, RunContext
@@ -119,8 +120,9 @@ def run_schedule(
 ) -> Path:
     """Run *schedule*'s experiment into *out*; returns the path of ``summary.json``.
 
-    The summary always records the schedule, the seed and the wall time; the experiment
-    adds its own figures. With *resume*, the experiment continues from the checkpoints it
+    The summary always records the schedule, the seed and the wall time (``timing.wall_s``,
+    and the rate ``timing.<count>_per_s`` of each integer count the experiment put in
+    ``timing``); the experiment adds its own figures. With *resume*, the experiment continues from the checkpoints it
     left in *out* and ends with the same summary as an uninterrupted run; *out* must hold a
     run of the same schedule and seed (``run_schedule.json``, see :func:`claim_run`).
     ``out/checkpoints`` (:meth:`RunContext.map`) is removed once the summary is written.
@@ -159,33 +161,24 @@ def run_schedule(
     }
     timing = summary.setdefault("timing", {})
     timing["wall_s"] = round(time.perf_counter() - started, 3)
-    if isinstance(timing.get("probes"), int) and timing["wall_s"] > 0:
-        timing["probes_per_s"] = round(timing["probes"] / timing["wall_s"], 1)
+    counts = [key for key, value in timing.items() if isinstance(value, int) and not isinstance(value, bool)]
+    for key in counts if timing["wall_s"] > 0 else ():
+        timing[f"{key}_per_s"] = round(timing[key] / timing["wall_s"], 1)
     path = out / "summary.json"
     write_json(path, summary)
     shutil.rmtree(out / CHECKPOINTS, ignore_errors=True)  # the finished tasks of an unfinished run
     return path
 
 
-def headline(summary: dict[str, Any]) -> list[str]:
-    """A summary's main figures as text: each stats block (a mapping with
-    ``frac_above_0_7``) at the top level (``grasp``) or one level under it
-    (``evaluation.learned``), the per-family blocks of ``per_object`` left out."""
-    def is_stats(block: Any) -> bool:
-        return isinstance(block, dict) and "frac_above_0_7" in block
+def experiment_headline(kernel: Kernel, experiment: str | None) -> Headline | None:
+    """The :class:`~controlbasis.experiment.Headline` of *kernel*'s *experiment* (None: no
+    experiment, one no plugin of *kernel* contributes, or one that names no headline)."""
+    spec = kernel.experiments.get(experiment) if experiment is not None else None
+    return spec.headline if spec is not None else None
 
-    rows: dict[str, dict] = {}
-    for name, block in summary.items():
-        if is_stats(block):
-            rows[name] = block
-        elif isinstance(block, dict) and name != "per_object":
-            rows.update((f"{name}.{policy}", stats) for policy, stats in block.items() if is_stats(stats))
-    width = max((len(key) for key in rows), default=0)
-    lines = []
-    for key, stats in rows.items():
-        frac, mean, probes = (stats.get(k) for k in ("frac_above_0_7", "mean_score", "median_probes"))
-        parts = [f"{frac:.2f} above 0.7" if isinstance(frac, numbers.Real) else "no trials"]
-        parts += [f"mean score {mean:.3f}"] if isinstance(mean, numbers.Real) else []
-        parts += [f"median {probes:g} probes"] if isinstance(probes, numbers.Real) else []
-        lines.append(f"  {key:<{width}}  {', '.join(parts)}" + (f" (n={stats['n']})" if "n" in stats else ""))
-    return lines
+
+def headline_lines(kernel: Kernel, schedule: Schedule, summary: dict[str, Any]) -> list[str]:
+    """What ``controlbasis run`` prints of *summary*, a run of *schedule*: its experiment's
+    ``Headline.lines`` (none without)."""
+    headline = experiment_headline(kernel, schedule.experiment)
+    return headline.lines(summary) if headline is not None and headline.lines is not None else []

@@ -4,7 +4,8 @@
 ``DIR/seed_<n>/`` (the seeds are the tasks of :func:`~controlbasis.runs.executors.map_tasks`; a
 seed's own trials run serially inside its worker), then writes ``DIR/sweep.json`` — mean,
 standard deviation, minimum, maximum and count of every numeric figure of the summaries —
-and ``DIR/sweep.png``. A seed whose ``summary.json`` exists is finished and never run
+and ``DIR/sweep.png``, which draws the experiment's headline figures
+(:class:`~controlbasis.experiment.Headline`). A seed whose ``summary.json`` exists is finished and never run
 again, so an interrupted sweep resumes where it stopped; an unfinished seed resumes from
 its own checkpoints.
 """
@@ -26,12 +27,12 @@ from typing import Any
 
 from ..artifacts import output_dir, read_json, write_bytes, write_json
 from ..errors import ControlBasisError, ModelError
+from ..experiment import Headline
 from ..schedule import Schedule, source_of
 from .executors import ExecutorConfig, add_executor_arguments, executor_from_args, map_tasks
 
 SWEEP_FORMAT = "controlbasis.sweep/1"
 MANIFEST = "sweep_schedule.json"
-MAIN_FIGURES = ("frac_above_0_7", "mean_score")  # the figures drawn in sweep.png
 MAX_SEEDS = 10_000
 _NOT_FIGURES = {"seed"}  # numeric top-level keys of a summary that are inputs, not results
 
@@ -204,6 +205,7 @@ def run_sweep(
     executor = executor or ExecutorConfig("serial")
     out = Path(out)
     _claim(out, schedule)
+    headline = schedule_headline(schedule)
     started = time.perf_counter()
     summaries = {seed: _finished_summary(schedule, seed, out) for seed in seeds}
     pending = [seed for seed, summary in summaries.items() if summary is None]
@@ -233,8 +235,17 @@ def run_sweep(
     }
     path = out / "sweep.json"
     write_json(path, result)
-    plot_sweep(out / "sweep.png", result["metrics"], _figure_title(schedule, len(seeds)))
+    plot_sweep(out / "sweep.png", result["metrics"], _figure_title(schedule, len(seeds)),
+               figures=headline.figures if headline is not None else ())
     return path
+
+
+def schedule_headline(schedule: Schedule) -> Headline | None:
+    """The headline of *schedule*'s experiment (:class:`~controlbasis.experiment.Headline`)."""
+    from ..kernel import Kernel
+    from .runner import experiment_headline
+
+    return experiment_headline(Kernel.for_schedule(schedule), schedule.experiment)
 
 
 def _figure_title(schedule: Schedule, seeds: int) -> str:
@@ -260,21 +271,25 @@ def _seed_bar(total: int, enabled: bool) -> Iterator[Callable[[], Any]]:
 # --- the figure --------------------------------------------------------------------------------
 
 
-def plot_sweep(path: Path, metrics: Mapping[str, Mapping[str, Any]], title: str = "") -> Path:
-    """Horizontal bars (mean, error bar = std) of the :data:`MAIN_FIGURES` keys; one panel each.
-    A bar over fewer seeds than the most any key has says over how many (``n=``)."""
+def plot_sweep(path: Path, metrics: Mapping[str, Mapping[str, Any]], title: str = "", *,
+               figures: Sequence[str] = ()) -> Path:
+    """Horizontal bars (mean, error bar = std) of the keys ending in each of *figures*
+    (numbers on [0, 1]); one panel each, or one saying there are none. A bar over fewer
+    seeds than the most any key has says over how many (``n=``)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     panels = {name: [(key.rsplit(".", 1)[0], stats) for key, stats in metrics.items()
-                     if key.rsplit(".", 1)[-1] == name] for name in MAIN_FIGURES}
+                     if key.rsplit(".", 1)[-1] == name] for name in figures}
     rows = max([len(p) for p in panels.values()] + [1])
     seeds = max([stats["n"] for p in panels.values() for _, stats in p] + [0])
-    figure = Figure(figsize=(5.0 * len(panels), 1.2 + 0.28 * rows), dpi=110)
+    figure = Figure(figsize=(5.0 * max(len(panels), 1), 1.2 + 0.28 * rows), dpi=110)
     FigureCanvasAgg(figure)
-    for ax, (name, bars) in zip(figure.subplots(1, len(panels), squeeze=False)[0], panels.items()):
+    axes = figure.subplots(1, max(len(panels), 1), squeeze=False)[0]
+    for ax, (name, bars) in zip(axes, panels.items() or [("", [])]):
         if not bars:
-            ax.text(0.5, 0.5, f"no {name} in the summaries", ha="center", va="center", transform=ax.transAxes)
+            text = f"no {name} in the summaries" if name else "the experiment names no headline figures"
+            ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes)
             ax.set_axis_off()
             continue
         positions = range(len(bars))
@@ -298,16 +313,17 @@ def plot_sweep(path: Path, metrics: Mapping[str, Mapping[str, Any]], title: str 
 # --- the command line --------------------------------------------------------------------------
 
 
-def headline(result: Mapping[str, Any]) -> list[str]:
-    """The sweep's main figures as text: each ``<block>.<policy>.frac_above_0_7`` (a policy's
-    overall fraction, not a family's or a controller's) with mean +- std and range."""
+def headline(result: Mapping[str, Any], figure: str | None) -> list[str]:
+    """The sweep's main *figure* (the experiment's main headline figure) as text: each
+    ``<block>.<policy>.<figure>`` (a policy's, not a family's or a controller's) with mean
+    +- std and range; nothing for no *figure*."""
     rows = {key.rsplit(".", 1)[0]: stats for key, stats in result["metrics"].items()
-            if key.count(".") == 2 and key.endswith(f".{MAIN_FIGURES[0]}")}
+            if figure is not None and key.count(".") == 2 and key.endswith(f".{figure}")}
     if not rows:
         return []
     seeds = len(result["seeds"])
     width = max(len(key) for key in rows)
-    lines = [f"{MAIN_FIGURES[0]} over {seeds} seed{'s' * (seeds != 1)} (mean +- std, min-max):"]
+    lines = [f"{figure} over {seeds} seed{'s' * (seeds != 1)} (mean +- std, min-max):"]
     for key, stats in rows.items():
         spread = "" if stats["std"] is None else f" +- {stats['std']:.3f}"
         fewer = "" if stats["n"] == seeds else f", n={stats['n']}"
@@ -322,7 +338,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     seeds = parse_seeds(args.seeds)
     schedule = load_schedule(args.schedule)
     path = run_sweep(schedule, seeds, Path(args.out), executor_from_args(args), progress=not args.quiet)
-    for line in headline(read_json(path)):
+    figures = getattr(schedule_headline(schedule), "figures", ())
+    for line in headline(read_json(path), figures[0] if figures else None):
         print(line)
     print(f"wrote {path}")
     return 0

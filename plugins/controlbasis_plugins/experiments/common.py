@@ -1,13 +1,16 @@
-"""Parameter models and statistics shared by the grasp experiments."""
+"""Parameter models, statistics and the headline shared by the grasp experiments."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import numbers
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from controlbasis import Kernel
+from controlbasis.experiment import Headline
 from controlbasis.validation import StrictModel
 
 from ..grasp.controller import ControllerParams
@@ -119,3 +122,31 @@ def stats(scores: Sequence[float], probes: Sequence[int]) -> dict:
         "median_probes": float(np.median(probes)),
     }
 
+
+def stats_lines(summary: Mapping[str, Any]) -> list[str]:
+    """A summary's stats blocks as text, what ``controlbasis run`` prints: each block at the
+    top level (``grasp``) or one level under it (``evaluation.learned``), the per-family
+    blocks of ``per_object`` left out."""
+    def is_stats(block: Any) -> bool:
+        return isinstance(block, dict) and "frac_above_0_7" in block
+
+    rows: dict[str, dict] = {}
+    for name, block in summary.items():
+        if is_stats(block):
+            rows[name] = block
+        elif isinstance(block, dict) and name != "per_object":
+            rows.update((f"{name}.{policy}", stats) for policy, stats in block.items() if is_stats(stats))
+    width = max((len(key) for key in rows), default=0)
+    lines = []
+    for key, stats in rows.items():
+        frac, mean, probes = (stats.get(k) for k in ("frac_above_0_7", "mean_score", "median_probes"))
+        parts = [f"{frac:.2f} above 0.7" if isinstance(frac, numbers.Real) else "no trials"]
+        parts += [f"mean score {mean:.3f}"] if isinstance(mean, numbers.Real) else []
+        parts += [f"median {probes:g} probes"] if isinstance(probes, numbers.Real) else []
+        lines.append(f"  {key:<{width}}  {', '.join(parts)}" + (f" (n={stats['n']})" if "n" in stats else ""))
+    return lines
+
+
+STATS_HEADLINE = Headline(figures=("frac_above_0_7", "mean_score"), lines=stats_lines)
+"""The headline of an experiment that reports in :func:`stats` blocks: ``sweep`` and
+``compare`` take ``frac_above_0_7`` first, ``sweep.png`` draws it and ``mean_score``."""

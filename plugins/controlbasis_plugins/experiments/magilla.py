@@ -29,7 +29,7 @@ from controlbasis.errors import ScheduleError
 from controlbasis.experiment import ExperimentSpec
 from controlbasis.runs import RunContext
 
-from .common import ControlModel, ScoredBy, WorldModel, stats
+from .common import STATS_HEADLINE, ControlModel, ScoredBy, WorldModel, stats
 from .figures import new_figure, save
 from .haptic import HapticParameters
 from .trials import switch_fingers, trial_rng, true_score
@@ -304,7 +304,7 @@ def check_magilla(kernel, schedule, params: MagillaParameters) -> None:
 
 EXPERIMENT = ExperimentSpec("magilla_reach_grasp", run, MagillaParameters, learners=(),
                             description="stereo-located reach with the WAM, then a Barrett grasp (Magilla)",
-                            world=WorldModel, check=check_magilla)
+                            world=WorldModel, check=check_magilla, headline=STATS_HEADLINE)
 
 
 @hookimpl

@@ -32,7 +32,7 @@ def _trajectory(context):
 
 @hookimpl
 def cb_experiments():
-    from .common import WorldModel, check_simulated_hand
+    from .common import STATS_HEADLINE, WorldModel, check_simulated_hand
     from .haptic import HapticParameters, check_haptic
     from .magilla import EXPERIMENT as MAGILLA
     from .native import NativeParameters
@@ -43,17 +43,17 @@ def cb_experiments():
         MAGILLA,
         ExperimentSpec("haptic_grasp", _haptic, HapticParameters, learners=("haptic_models", "policy"),
                        description="haptic categories and a learned switching policy (paper 5.1, Figs. 8-10)",
-                       world=WorldModel, check=check_haptic),
+                       world=WorldModel, check=check_haptic, headline=STATS_HEADLINE),
         ExperimentSpec("visual_context", _visual, VisualParameters, learners=("visual_features",),
                        description="visual features learned from haptic utility (paper 6, Figs. 13, 15, 16)",
-                       world=WorldModel, check=check_visual),
+                       world=WorldModel, check=check_visual, headline=STATS_HEADLINE),
         ExperimentSpec("trajectory", _trajectory, TrajectoryParameters,
                        learners=("haptic_models", "policy", "visual_features"),
                        description="the developmental trajectory and the vision-primed learned policy",
-                       world=WorldModel, check=check_simulated_hand),
+                       world=WorldModel, check=check_simulated_hand, headline=STATS_HEADLINE),
         ExperimentSpec("native", _native, NativeParameters, learners=(),
                        description="random native controllers to convergence (paper Fig. 9a)",
-                       world=WorldModel, check=check_simulated_hand),
+                       world=WorldModel, check=check_simulated_hand, headline=STATS_HEADLINE),
     ]
 
 
