@@ -14,7 +14,6 @@ from pydantic import BaseModel
 from .validation import StrictModel
 
 if TYPE_CHECKING:
-    from .kernel import Kernel
     from .schedule import Schedule
 
 
@@ -61,7 +60,7 @@ class ExperimentSpec:
     learners: tuple[str, ...] | None = ()
     description: str = ""
     world: type[BaseModel] | None = None
-    check: Callable[[Kernel, Schedule, BaseModel], None] | None = None
+    check: Callable[[Any, Schedule, BaseModel], None] | None = None  # check(kernel, schedule, parameters)
     headline: Headline | None = None
 
 
