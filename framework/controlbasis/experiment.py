@@ -1,82 +1,47 @@
-"""What experiment and benchmark plugins contribute (see ``cb_experiments``, ``cb_benchmarks``)."""
+"""What experiment and benchmark plugins contribute (see ``cb_experiments``, ``cb_benchmarks``).
+
+The kernel validates a schedule against these specs; what runs them is :mod:`controlbasis.runs`.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel
 
-from .parallel import ExecutorConfig, resumable_map
+from .validation import StrictModel
 
 if TYPE_CHECKING:
-    from .kernel import Kernel
     from .schedule import Schedule
 
 
-CHECKPOINTS = "checkpoints"  # the folder of a run's saved task results (RunContext.map)
-
-
-class NoParameters(BaseModel):
+class NoParameters(StrictModel):
     """The parameter model of an experiment that takes no ``[parameters]``."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 @dataclass(frozen=True)
-class RunContext:
-    """Everything an experiment's ``run`` receives.
+class Headline:
+    """What ``controlbasis run``, ``sweep`` and ``compare`` show first of an experiment's
+    summaries: the experiment names its figures, the run machinery knows none by name.
 
-    ``parameters`` and ``world`` are the schedule's ``[parameters]`` and ``[world]`` tables,
-    validated by the spec's models (``world`` is None for a spec without one). ``executor``
-    runs the experiment's independent work: :meth:`map` (results that survive a kill), or
-    ``map_tasks(f, tasks, context.executor)``. With ``resume``, the experiment continues
-    from the checkpoints it left in ``out``: those :meth:`resumable` accepts.
+    ``figures`` names numbers on [0, 1] in the summary's stats blocks (mappings of figures
+    over a set of trials), the main one first. ``sweep`` prints the main figure of every
+    block two levels down (``evaluation.learned``) over the seeds, and draws each named
+    figure in ``sweep.png``; ``compare`` compares every figure named like the main one
+    unless ``--metric`` names others. ``lines(summary)`` is what ``run`` prints of a
+    finished run's summary (nothing when ``None``).
     """
 
-    kernel: Kernel
-    schedule: Schedule
-    parameters: BaseModel
-    out: Path
-    seed: int
-    resume: bool = False
-    executor: ExecutorConfig = ExecutorConfig("serial")
-    progress: bool = True
-    world: BaseModel | None = None
-    claimed_ns: int = 0  # when the run claimed ``out`` (see controlbasis.runner.claim_run)
-
-    @property
-    def workers(self) -> int:
-        return self.executor.workers
-
-    def resumable(self, path: Path) -> bool:
-        """Whether this run may continue from *path*, a file it saves to resume from: with
-        ``resume``, *path* exists and was written since the run claimed ``out``. A file an
-        earlier run left there (another seed, say, killed in a later phase) is not. Ask this,
-        not ``resume and path.exists()``."""
-        if not self.resume:
-            return False
-        try:
-            return Path(path).stat().st_mtime_ns >= self.claimed_ns
-        except FileNotFoundError:
-            return False
-
-    def map(self, function: Callable, items, phase: str, *, on_result: Callable | None = None) -> list:
-        """``[function(item) for item in items]`` on ``executor``, each result saved in
-        ``out/checkpoints/<phase>/`` as it arrives: a resumed run does not run again the
-        tasks that finished before the kill. Results must be JSON data and numpy arrays, and are
-        returned as read back from those files (see :func:`~controlbasis.parallel.resumable_map`). The
-        runner removes ``out/checkpoints`` once the summary is written."""
-        folder = self.out / CHECKPOINTS / phase
-        return resumable_map(function, items, folder, self.executor,
-                             resume=self.resumable(folder / "tasks.json"), on_result=on_result)
+    figures: tuple[str, ...]
+    lines: Callable[[dict[str, Any]], list[str]] | None = None
 
 
 @dataclass(frozen=True)
 class ExperimentSpec:
-    """An experiment kind: ``run(context) -> summary dict`` and its parameter model.
+    """An experiment kind: ``run(context) -> summary dict`` (*context* a
+    :class:`~controlbasis.runs.RunContext`) and its parameter model.
 
     ``learners`` names the learners its stages may unlock (``None``: any name). ``world``
     is the model of the schedule's ``[world]`` table, which ``controlbasis check`` and the
@@ -85,15 +50,18 @@ class ExperimentSpec:
     parameters, raises :class:`~controlbasis.errors.ScheduleError` for what the models
     cannot see (a controller name the robot's basis lacks, a robot the experiment cannot
     simulate); ``controlbasis check`` and the runner call it before anything runs.
+    ``headline`` names the figures the commands show first (``None``: they show none, and
+    ``compare`` needs ``--metric``).
     """
 
     name: str
-    run: Callable[[RunContext], dict[str, Any]]
+    run: Callable[..., dict[str, Any]]  # run(context: controlbasis.runs.RunContext)
     parameters: type[BaseModel] = NoParameters
     learners: tuple[str, ...] | None = ()
     description: str = ""
     world: type[BaseModel] | None = None
-    check: Callable[[Kernel, Schedule, BaseModel], None] | None = None
+    check: Callable[[Any, Schedule, BaseModel], None] | None = None  # check(kernel, schedule, parameters)
+    headline: Headline | None = None
 
 
 @dataclass(frozen=True)

@@ -1,35 +1,20 @@
-"""Parameter models and statistics shared by the grasp experiments."""
+"""Parameter models, statistics and the headline shared by the grasp experiments."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import numbers
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from controlbasis import Kernel
+from controlbasis.experiment import Headline
+from controlbasis.validation import StrictModel
 
 from ..grasp.controller import ControllerParams
 from .trials import WorldConfig
-
-
-class _Strict(BaseModel):
-    """A parameter table: no unknown keys, and numbers and booleans as the file's own types
-    (``"50"`` is not 50, nor ``1`` true; an integer may stand for a float)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    @field_validator("*", mode="before")
-    @classmethod
-    def _no_coercion(cls, value, info):
-        expected = cls.model_fields[info.field_name].annotation
-        if expected is bool and not isinstance(value, bool):
-            raise ValueError("expected true or false")
-        if expected in (int, float) and isinstance(value, (str, bool)):
-            raise ValueError("expected a number")
-        if expected is int and isinstance(value, float):
-            raise ValueError("expected an integer")
-        return value
 
 
 class QualityModel(BaseModel):
@@ -100,7 +85,7 @@ def refuse_moved_haptic_keys(data):
     return data
 
 
-class ScoredBy(_Strict):
+class ScoredBy(StrictModel):
     """A parameter table with a ``quality`` table; refuses the former top-level ``beta``."""
 
     quality: QualityModel = QualityModel(beta=0.75)
@@ -114,7 +99,7 @@ class ScoredBy(_Strict):
         return data
 
 
-class ControlModel(_Strict):
+class ControlModel(StrictModel):
     """The grasp controllers' tuning (see :class:`ControllerParams`; metres)."""
 
     initial_step: float = Field(default=ControllerParams.initial_step, gt=0)
@@ -170,7 +155,7 @@ def tables_of(model, kind: type[BaseModel], where: str = "parameters"):
             yield from tables_of(getattr(model, name), kind, f"{where}.{name}")
 
 
-class WorldModel(_Strict):
+class WorldModel(StrictModel):
     """The schedule's ``[world]`` table: tactile noise (m, rad)."""
 
     position_noise: float = Field(default=0.0005, ge=0)
@@ -194,3 +179,31 @@ def stats(scores: Sequence[float], probes: Sequence[int]) -> dict:
         "median_probes": float(np.median(probes)),
     }
 
+
+def stats_lines(summary: Mapping[str, Any]) -> list[str]:
+    """A summary's stats blocks as text, what ``controlbasis run`` prints: each block at the
+    top level (``grasp``) or one level under it (``evaluation.learned``), the per-family
+    blocks of ``per_object`` left out."""
+    def is_stats(block: Any) -> bool:
+        return isinstance(block, dict) and "frac_above_0_7" in block
+
+    rows: dict[str, dict] = {}
+    for name, block in summary.items():
+        if is_stats(block):
+            rows[name] = block
+        elif isinstance(block, dict) and name != "per_object":
+            rows.update((f"{name}.{policy}", stats) for policy, stats in block.items() if is_stats(stats))
+    width = max((len(key) for key in rows), default=0)
+    lines = []
+    for key, stats in rows.items():
+        frac, mean, probes = (stats.get(k) for k in ("frac_above_0_7", "mean_score", "median_probes"))
+        parts = [f"{frac:.2f} above 0.7" if isinstance(frac, numbers.Real) else "no trials"]
+        parts += [f"mean score {mean:.3f}"] if isinstance(mean, numbers.Real) else []
+        parts += [f"median {probes:g} probes"] if isinstance(probes, numbers.Real) else []
+        lines.append(f"  {key:<{width}}  {', '.join(parts)}" + (f" (n={stats['n']})" if "n" in stats else ""))
+    return lines
+
+
+STATS_HEADLINE = Headline(figures=("frac_above_0_7", "mean_score"), lines=stats_lines)
+"""The headline of an experiment that reports in :func:`stats` blocks: ``sweep`` and
+``compare`` take ``frac_above_0_7`` first, ``sweep.png`` draws it and ``mean_score``."""

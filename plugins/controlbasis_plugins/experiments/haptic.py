@@ -28,10 +28,10 @@ from pydantic import Field, model_validator
 
 from controlbasis.artifacts import read_json, write_json
 from controlbasis.errors import ModelError, ScheduleError, unknown_name
-from controlbasis.experiment import RunContext
 from controlbasis.haptics import HapticModelSet
 from controlbasis.kernel import Kernel
 from controlbasis.learning.spec import Learner
+from controlbasis.runs import RunContext
 from controlbasis.schedule import source_of
 
 from ..haptic.context_graph import ContextGraph

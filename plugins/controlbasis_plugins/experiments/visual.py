@@ -43,12 +43,13 @@ from pydantic import Field
 
 from controlbasis.artifacts import read_json, write_json
 from controlbasis.errors import ModelError, ScheduleError, VisionError, unknown_name
-from controlbasis.experiment import RunContext
 from controlbasis.kernel import Kernel
-from controlbasis.parallel import map_tasks
+from controlbasis.runs import RunContext
+from controlbasis.runs.executors import map_tasks
 from controlbasis.schedule import source_of
+from controlbasis.validation import StrictModel
 
-from .common import ControlModel, ScoredBy, _Strict, check_simulated_hand, stats
+from .common import ControlModel, ScoredBy, check_simulated_hand, stats
 from .figures import new_figure, save
 from .progress import progress_bar
 from .trials import TrialSetup, begin_trial, run_to_convergence, setups, trial_rng, true_score
@@ -67,7 +68,7 @@ CONDITIONS = ("native_two", "native_three", "visual")
 PRISMS = ("rectangular_prism", "triangular_prism")
 
 
-class LearnerModel(_Strict):
+class LearnerModel(StrictModel):
     """The visual learner's knobs (see :class:`~..vision.learner.LearnerParams`)."""
 
     sigmas: tuple[float, ...] = (1.0, 2.0, 4.0, 8.0)

@@ -58,11 +58,12 @@ from pydantic import Field
 
 from controlbasis.artifacts import read_json, read_npz, write_json, write_npz
 from controlbasis.errors import ModelError
-from controlbasis.parallel import ExecutorConfig, resumable_map
+from controlbasis.runs.executors import ExecutorConfig, resumable_map
+from controlbasis.validation import StrictModel
 
 from ..grasp.controller import ALGORITHM as CONTROLLER_ALGORITHM
 from ..grasp.controller import ControllerParams
-from .common import QualityModel, _Strict
+from .common import QualityModel
 from .progress import progress_bar
 from .trials import WorldConfig, run_to_convergence, trial_rng, true_score
 
@@ -73,7 +74,7 @@ GRASP_CONTROLLERS: dict[str, tuple[str, ...]] = {"two": ("T", "1"), "three": ("T
 _GRID_STEP = math.radians(0.5)
 
 
-class CameraModel(_Strict):
+class CameraModel(StrictModel):
     """The down-looking camera (see :class:`~..dart.camera.Camera`; metres, radians, pixels)."""
 
     width: int = Field(default=128, ge=16)
@@ -96,7 +97,7 @@ class CameraModel(_Strict):
         return Camera.from_params(**self.model_dump())
 
 
-class DataModel(_Strict):
+class DataModel(StrictModel):
     """How the labelled data set is made (module docstring)."""
 
     objects: dict[str, int] = Field(

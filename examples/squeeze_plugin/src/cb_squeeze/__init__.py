@@ -1,0 +1,1 @@
+"""cb_squeeze: a third-party controlbasis distribution (see plugin.py for what it contributes)."""

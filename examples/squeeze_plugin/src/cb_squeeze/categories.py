@@ -1,0 +1,106 @@
+"""The ``kmeans_phase`` haptic model family: k-means prototypes of ``[eps, eps_dot]``.
+
+Per controller, the pooled observations of its epochs are scaled by their standard
+deviation per axis and clustered by ``iterations`` Lloyd steps from ``k`` deterministic
+seeds (the means of ``k`` equal runs of the observations sorted by ``eps``). A tracker
+smooths the observations, ``m <- memory * m + (1 - memory) * o``, and its pattern is
+``{index of the prototype nearest m}``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from controlbasis.errors import ModelError
+
+NAME = "kmeans_phase"
+
+
+class KMeansParameters(BaseModel):
+    """``haptic_models`` keys of ``family = "kmeans_phase"``."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+    k: int = Field(default=3, ge=1, description="prototypes per controller")
+    iterations: int = Field(default=10, ge=0, description="Lloyd steps")
+    memory: float = Field(default=0.5, ge=0, lt=1, description="tracker smoothing (0: the last observation)")
+
+
+class Tracker:
+    def __init__(self, prototypes: np.ndarray, scale: np.ndarray, memory: float):
+        self.prototypes, self.scale, self.memory = prototypes, scale, memory
+        self.reset()
+
+    def reset(self) -> None:
+        self.smoothed = None
+
+    def update(self, observation) -> frozenset[int]:
+        o = np.asarray(observation, float) / self.scale
+        self.smoothed = o if self.smoothed is None else self.memory * self.smoothed + (1 - self.memory) * o
+        return frozenset({int(np.argmin(((self.prototypes - self.smoothed) ** 2).sum(axis=1)))})
+
+
+@dataclass(frozen=True)
+class PrototypeSet:
+    prototypes: dict  # controller -> list of [eps, eps_dot] / scale
+    scale: dict  # controller -> [scale of eps, scale of eps_dot]
+    datasets: dict  # controller -> epochs seen
+    fitted: dict  # controller -> epochs with an observation
+    family = NAME
+
+    @property
+    def controllers(self) -> list[str]:
+        return sorted(self.datasets)
+
+    def counts(self) -> dict:
+        per = {c: {"datasets": self.datasets[c], "fitted": self.fitted[c], "retained": len(self.prototypes[c])}
+               for c in self.controllers}
+        return {**{k: sum(v[k] for v in per.values()) for k in ("datasets", "fitted", "retained")},
+                "per_controller": per}
+
+    def to_dict(self) -> dict:
+        return {"family": NAME, "prototypes": self.prototypes, "scale": self.scale,
+                "datasets": self.datasets, "fitted": self.fitted}
+
+    def tracker(self, controller: str, parameters: KMeansParameters) -> Tracker | None:
+        if not self.prototypes[controller]:
+            return None
+        return Tracker(np.array(self.prototypes[controller]), np.array(self.scale[controller]), parameters.memory)
+
+
+def fit(datasets, tags, parameters: KMeansParameters) -> PrototypeSet:
+    """Deterministic: the same epochs give the same prototypes (tags are not used)."""
+    prototypes, scale, fitted = {}, {}, {}
+    for controller, epochs in datasets.items():
+        epochs = [np.asarray(e, float).reshape(-1, 2) for e in epochs]
+        fitted[controller] = sum(len(e) > 0 for e in epochs)
+        x = np.concatenate(epochs) if epochs else np.empty((0, 2))
+        s = np.where(x.std(axis=0) > 1e-12, x.std(axis=0), 1.0) if len(x) else np.ones(2)
+        x = x[np.argsort(x[:, 0], kind="stable")] / s
+        centres = np.array([r.mean(axis=0) for r in np.array_split(x, min(parameters.k, len(x)))]) if len(x) else x
+        for _ in range(parameters.iterations if len(x) else 0):
+            nearest = np.argmin(((x[:, None, :] - centres[None]) ** 2).sum(axis=2), axis=1)
+            centres = np.array([x[nearest == j].mean(axis=0) if np.any(nearest == j) else centres[j]
+                                for j in range(len(centres))])
+        prototypes[controller] = [[float(a), float(b)] for a, b in centres]
+        scale[controller] = [float(v) for v in s]
+    return PrototypeSet(prototypes, scale, {c: len(e) for c, e in datasets.items()}, fitted)
+
+
+def load(data: dict, where: str) -> PrototypeSet:
+    """The set ``to_dict()`` saved; anything else is a ModelError naming *where*."""
+    if not isinstance(data, dict) or data.get("family") != NAME or set(data) != {
+            "family", "prototypes", "scale", "datasets", "fitted"}:
+        raise ModelError(f"{where}: not a {NAME} model set")
+    try:
+        prototypes = {str(c): [[float(e), float(d)] for e, d in ps] for c, ps in data["prototypes"].items()}
+        scale = {str(c): [float(e), float(d)] for c, (e, d) in data["scale"].items()}
+        datasets = {str(c): int(n) for c, n in data["datasets"].items()}
+        fitted = {str(c): int(n) for c, n in data["fitted"].items()}
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise ModelError(f"{where}: malformed {NAME} model set: {exc}") from None
+    if not set(prototypes) == set(scale) == set(datasets) == set(fitted):
+        raise ModelError(f"{where}: prototypes, scale, datasets and fitted must name the same controllers")
+    return PrototypeSet(prototypes, scale, datasets, fitted)
