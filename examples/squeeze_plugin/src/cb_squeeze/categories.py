@@ -7,8 +7,6 @@ smooths the observations, ``m <- memory * m + (1 - memory) * o``, and its patter
 ``{index of the prototype nearest m}``.
 """
 
-from __future__ import annotations
-
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,7 +19,6 @@ NAME = "kmeans_phase"
 
 class KMeansParameters(BaseModel):
     """``haptic_models`` keys of ``family = "kmeans_phase"``."""
-
     model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
     k: int = Field(default=3, ge=1, description="prototypes per controller")
     iterations: int = Field(default=10, ge=0, description="Lloyd steps")
@@ -30,8 +27,7 @@ class KMeansParameters(BaseModel):
 
 class Tracker:
     def __init__(self, prototypes: np.ndarray, scale: np.ndarray, memory: float):
-        self.prototypes, self.scale, self.memory = prototypes, scale, memory
-        self.reset()
+        self.prototypes, self.scale, self.memory, self.smoothed = prototypes, scale, memory, None
 
     def reset(self) -> None:
         self.smoothed = None
@@ -44,63 +40,54 @@ class Tracker:
 
 @dataclass(frozen=True)
 class PrototypeSet:
-    prototypes: dict  # controller -> list of [eps, eps_dot] / scale
-    scale: dict  # controller -> [scale of eps, scale of eps_dot]
-    datasets: dict  # controller -> epochs seen
-    fitted: dict  # controller -> epochs with an observation
+    """``models[controller]``: ``prototypes`` (k lists [eps, eps_dot] / scale), ``scale``
+    (the two axes' standard deviations), ``datasets`` (epochs seen), ``fitted`` (non-empty)."""
+
+    models: dict
     family = NAME
 
     @property
     def controllers(self) -> list[str]:
-        return sorted(self.datasets)
+        return sorted(self.models)
 
     def counts(self) -> dict:
-        per = {c: {"datasets": self.datasets[c], "fitted": self.fitted[c], "retained": len(self.prototypes[c])}
-               for c in self.controllers}
-        return {**{k: sum(v[k] for v in per.values()) for k in ("datasets", "fitted", "retained")},
-                "per_controller": per}
+        per = {c: {"datasets": m["datasets"], "fitted": m["fitted"], "retained": len(m["prototypes"])}
+               for c, m in sorted(self.models.items())}
+        return {k: sum(v[k] for v in per.values()) for k in ("datasets", "fitted", "retained")} | {"per_controller": per}
 
     def to_dict(self) -> dict:
-        return {"family": NAME, "prototypes": self.prototypes, "scale": self.scale,
-                "datasets": self.datasets, "fitted": self.fitted}
+        return {"family": NAME, "controllers": self.models}
 
     def tracker(self, controller: str, parameters: KMeansParameters) -> Tracker | None:
-        if not self.prototypes[controller]:
-            return None
-        return Tracker(np.array(self.prototypes[controller]), np.array(self.scale[controller]), parameters.memory)
+        m = self.models[controller]
+        return Tracker(np.array(m["prototypes"]), np.array(m["scale"]), parameters.memory) if m["prototypes"] else None
 
 
 def fit(datasets, tags, parameters: KMeansParameters) -> PrototypeSet:
     """Deterministic: the same epochs give the same prototypes (tags are not used)."""
-    prototypes, scale, fitted = {}, {}, {}
+    models = {}
     for controller, epochs in datasets.items():
         epochs = [np.asarray(e, float).reshape(-1, 2) for e in epochs]
-        fitted[controller] = sum(len(e) > 0 for e in epochs)
         x = np.concatenate(epochs) if epochs else np.empty((0, 2))
-        s = np.where(x.std(axis=0) > 1e-12, x.std(axis=0), 1.0) if len(x) else np.ones(2)
-        x = x[np.argsort(x[:, 0], kind="stable")] / s
+        scale = np.where(x.std(axis=0) > 1e-12, x.std(axis=0), 1.0) if len(x) else np.ones(2)
+        x = x[np.argsort(x[:, 0], kind="stable")] / scale
         centres = np.array([r.mean(axis=0) for r in np.array_split(x, min(parameters.k, len(x)))]) if len(x) else x
         for _ in range(parameters.iterations if len(x) else 0):
             nearest = np.argmin(((x[:, None, :] - centres[None]) ** 2).sum(axis=2), axis=1)
             centres = np.array([x[nearest == j].mean(axis=0) if np.any(nearest == j) else centres[j]
                                 for j in range(len(centres))])
-        prototypes[controller] = [[float(a), float(b)] for a, b in centres]
-        scale[controller] = [float(v) for v in s]
-    return PrototypeSet(prototypes, scale, {c: len(e) for c, e in datasets.items()}, fitted)
+        models[controller] = {"prototypes": centres.tolist(), "scale": scale.tolist(), "datasets": len(epochs),
+                              "fitted": sum(len(e) > 0 for e in epochs)}
+    return PrototypeSet(models)
 
 
 def load(data: dict, where: str) -> PrototypeSet:
     """The set ``to_dict()`` saved; anything else is a ModelError naming *where*."""
-    if not isinstance(data, dict) or data.get("family") != NAME or set(data) != {
-            "family", "prototypes", "scale", "datasets", "fitted"}:
+    if not isinstance(data, dict) or set(data) != {"family", "controllers"} or data["family"] != NAME:
         raise ModelError(f"{where}: not a {NAME} model set")
     try:
-        prototypes = {str(c): [[float(e), float(d)] for e, d in ps] for c, ps in data["prototypes"].items()}
-        scale = {str(c): [float(e), float(d)] for c, (e, d) in data["scale"].items()}
-        datasets = {str(c): int(n) for c, n in data["datasets"].items()}
-        fitted = {str(c): int(n) for c, n in data["fitted"].items()}
-    except (AttributeError, TypeError, ValueError) as exc:
-        raise ModelError(f"{where}: malformed {NAME} model set: {exc}") from None
-    if not set(prototypes) == set(scale) == set(datasets) == set(fitted):
-        raise ModelError(f"{where}: prototypes, scale, datasets and fitted must name the same controllers")
-    return PrototypeSet(prototypes, scale, datasets, fitted)
+        return PrototypeSet({str(c): {"prototypes": [[float(e), float(d)] for e, d in m["prototypes"]],
+                                      "scale": [float(s) for s in m["scale"]], "datasets": int(m["datasets"]),
+                                      "fitted": int(m["fitted"])} for c, m in data["controllers"].items()})
+    except (AttributeError, KeyError, TypeError, ValueError) as exc:
+        raise ModelError(f"{where}: malformed {NAME} model set: {exc!r}") from None

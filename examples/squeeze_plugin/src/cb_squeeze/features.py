@@ -8,10 +8,7 @@ best cosine with the image's patches, its orientation (rad, image coordinates) t
 gradient direction of that patch's centre. No compounds.
 """
 
-from __future__ import annotations
-
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -21,19 +18,15 @@ from controlbasis.vision import NoSalientPoints
 BINS, HALF = 8, 4
 
 
-@dataclass(frozen=True)
-class Patches:
-    hists: np.ndarray  # (N, BINS), unit rows
-    theta: np.ndarray  # (N,) centre gradient directions, rad
-
-
 class OrientationHistogramFamily:
+    """The family; an image's responses are ``(hists (N, BINS) unit rows, theta (N,) rad)``."""
+
     name, expands = "orientation_histogram", False
 
     def __init__(self, settings) -> None:
         self.points = min(64, settings.n_salient)
 
-    def measure(self, image: np.ndarray) -> Patches:
+    def measure(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         image = np.asarray(image, np.float64)
         gy, gx = np.gradient(image)
         magnitude, direction = np.hypot(gx, gy), np.arctan2(gy, gx)
@@ -47,21 +40,22 @@ class OrientationHistogramFamily:
         relative = np.mod(direction[rows, cols] - direction[ys, xs][:, None], 2 * math.pi)
         bins = np.minimum((relative * BINS / (2 * math.pi)).astype(int), BINS - 1)
         hists = (magnitude[rows, cols][..., None] * (bins[..., None] == np.arange(BINS))).sum(axis=1)
-        return Patches(hists / np.linalg.norm(hists, axis=1, keepdims=True), direction[ys, xs])
+        return hists / np.linalg.norm(hists, axis=1, keepdims=True), direction[ys, xs]
 
-    def sample(self, responses: Patches, rng: np.random.Generator) -> tuple[float, ...]:
-        return tuple(float(v) for v in responses.hists[rng.integers(len(responses.hists))])
+    def sample(self, responses, rng: np.random.Generator) -> tuple[float, ...]:
+        return tuple(float(v) for v in responses[0][rng.integers(len(responses[0]))])
 
     def expand(self, feature, responses, rng):
         return None
 
-    def evaluate(self, features, responses: Patches) -> tuple[np.ndarray, np.ndarray]:
+    def evaluate(self, features, responses) -> tuple[np.ndarray, np.ndarray]:
         if not len(features):
             return np.zeros(0), np.zeros(0)
-        cosines = np.clip(np.array(features, np.float64) @ responses.hists.T, 0.0, 1.0)
+        hists, theta = responses
+        cosines = np.clip(np.array(features, np.float64) @ hists.T, 0.0, 1.0)
         best = np.argmax(cosines, axis=1)
         presence = cosines[np.arange(len(features)), best]
-        return presence, np.where(presence > 0, responses.theta[best], np.nan)
+        return presence, np.where(presence > 0, theta[best], np.nan)
 
     def order(self, feature) -> int:
         return 1

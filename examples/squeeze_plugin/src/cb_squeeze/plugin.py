@@ -1,7 +1,5 @@
 """Squeeze: a normal-balancing potential, the balance metric, k-means haptic categories,
-orientation-histogram features and a taxel fingertip sensor."""
-
-from __future__ import annotations
+orientation-histogram features and a taxel fingertip sensor (module docstrings: contracts)."""
 
 from controlbasis import hookimpl
 from controlbasis.haptics import HapticModelFamilySpec
@@ -11,33 +9,29 @@ from controlbasis.vision import VisualFeatureFamilySpec
 
 from . import categories
 from .features import OrientationHistogramFamily
-from .squeeze import BalanceMetric, BalanceParameters, Squeeze, taxel_sensor
+from .squeeze import BalanceMetric, BalanceParameters, Squeeze, TaxelSensor
 
 
 @hookimpl
 def cb_resource_types():
-    return [ResourceType("taxel_contact", "sensor", "a fingertip taxel array: contact position on a grid of "
-                         "'pitch' m, inward normal with 'normal_noise' rad (its own noise model)", build=taxel_sensor)]
+    return [ResourceType("taxel_contact", "sensor", "fingertip taxels with their own noise", build=TaxelSensor)]
 
 
 @hookimpl
-def cb_potentials():
-    # squeeze(T,1), squeeze(T,2), squeeze(1,2), squeeze(T,1,2) on a three-fingered hand.
-    return [PotentialSpec("normal_balance", prefix="squeeze", sensor_type="taxel_contact", effector_type="finger",
-                          min_count=2, description="|mean inward contact normal|^2: two contacts squeeze "
-                          "antiparallel", control_law=Squeeze)]
+def cb_potentials():  # squeeze(T,1), squeeze(T,2), squeeze(1,2), squeeze(T,1,2) on a three-fingered hand
+    return [PotentialSpec("normal_balance", "squeeze", "taxel_contact", "finger", min_count=2, control_law=Squeeze,
+                          description="|mean inward normal|^2: two contacts squeeze antiparallel")]
 
 
 @hookimpl
 def cb_grasp_metrics():
-    return [GraspMetricSpec("balance", BalanceMetric, BalanceParameters,
-                            "distance to the convex hull of the unit normal wrenches; score clip(1 - value, 0, 1)")]
+    return [GraspMetricSpec("balance", BalanceMetric, BalanceParameters, "least net wrench of normal forces")]
 
 
 @hookimpl
 def cb_haptic_models():
     return [HapticModelFamilySpec(categories.NAME, categories.KMeansParameters, categories.fit, categories.load,
-                                  "k-means prototypes of [eps, eps_dot] per controller, smoothed tracking")]
+                                  "k-means prototypes of [eps, eps_dot], smoothed tracking")]
 
 
 @hookimpl

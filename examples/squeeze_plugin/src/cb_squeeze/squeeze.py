@@ -1,11 +1,9 @@
-"""The squeeze potential and its control law, the ``balance`` metric, the taxel sensor.
+"""The squeeze potential's control law, the ``balance`` metric, the taxel fingertip sensor.
 
-Frames and units: contact positions in m and unit inward normals (the direction a finger
-pushes), in the hand frame for readings and probes (the hand approaches along hand z), in
-the world frame for scoring. ``eps`` and the metric's value are dimensionless.
+Contact positions in m, unit inward normals (the direction a finger pushes); readings and
+probes in the hand frame (the hand approaches along hand z), scoring in the world frame.
+``eps`` and the metric's value are dimensionless.
 """
-
-from __future__ import annotations
 
 import math
 
@@ -17,28 +15,28 @@ from controlbasis.contact import ContactReading, ProbeOutcome
 from controlbasis.control import Status, StepResult
 from controlbasis.errors import SensorError
 
-#: The squeeze's tuning; a law's ``params`` may override any of these by attribute (the
-#: experiments hand it their ``[parameters.*.control]`` table, which holds all but ``grow``).
+#: The squeeze's tuning (m, except eps_*, settle, grow, shrink); the law's ``params`` overrides
+#: any of them by attribute (the experiments pass their ``[parameters.*.control]`` table).
 DEFAULTS = {"initial_step": 0.006, "max_step": 0.02, "min_step": 0.0008, "eps_goal": 1e-3,
             "eps_dot_tol": 2e-3, "settle": 2, "grow": 1.5, "shrink": 0.5}
 
 
 def squeeze_residual(normals: np.ndarray) -> float:
     """``eps = |mean inward normal|^2`` in [0, 1]: 0 when the normals balance (two contacts:
-    antiparallel), 1 when they all push the same way."""
+    antiparallel), 1 when all push one way."""
     mean = np.mean(np.asarray(normals, float), axis=0)
     return float(mean @ mean)
 
 
 class Squeeze:
-    """Turns the contacts of ``spec.labels`` until their normals balance, one probe per step.
+    """The control law: turn the contacts of ``spec.labels`` until their normals balance.
 
-    A contact moved by ``d`` along a convex surface turns its inward normal against ``d``,
-    so ``d eps`` is negative along the tangential part (in the grasp plane) of the mean
-    normal: each step moves the finger where that part is largest by a trust length that
-    grows after a probe lowering ``eps`` and shrinks otherwise. CONVERGED once ``eps <=
-    eps_goal``, ``|eps_dot| < eps_dot_tol`` for ``settle`` probes, or the trust length is
-    under ``min_step``; FAILED when a finger loses contact or no finger can move."""
+    On a convex surface a contact moved by ``d`` turns its inward normal against ``d``, so
+    ``eps`` falls along the tangential part (in the grasp plane) of the mean normal. A step
+    is one probe: the finger where that part is largest moves along it by a trust length
+    that grows after a probe lowering ``eps`` and shrinks otherwise. CONVERGED once ``eps
+    <= eps_goal``, ``|eps_dot| < eps_dot_tol`` for ``settle`` probes, or the trust length is
+    under ``min_step``; FAILED when a finger loses contact or none can move."""
 
     def __init__(self, spec, params=None):
         self.labels, self.observations = tuple(spec.labels), []
@@ -60,13 +58,12 @@ class Squeeze:
             return StepResult(Status.CONVERGED, eps, 0.0, reason="normals balance")
         across = np.column_stack([-normals[:, 1], normals[:, 0], np.zeros(len(normals))])  # hand z x n
         across /= np.maximum(np.linalg.norm(across, axis=1, keepdims=True), 1e-9)
-        push = (across @ normals.mean(axis=0))[:, None] * across  # tangential part of the mean normal
+        push = (across @ normals.mean(axis=0))[:, None] * across
         size = np.linalg.norm(push, axis=1)
         for i in np.argsort(-size, kind="stable"):
             if size[i] < 1e-9:
                 break
-            result = world.probe(self.labels[i], push[i] / size[i] * self.trust)
-            if result.outcome is not ProbeOutcome.CONTACT:
+            if world.probe(self.labels[i], push[i] / size[i] * self.trust).outcome is not ProbeOutcome.CONTACT:
                 self.trust *= p["shrink"]
                 continue
             after = self.sensed(world)
@@ -76,25 +73,22 @@ class Squeeze:
             self.observations.append((eps, eps_dot))
             self.trust = min(p["max_step"], self.trust * (p["grow"] if eps_dot < 0 else p["shrink"]))
             self.quiet = self.quiet + 1 if abs(eps_dot) < p["eps_dot_tol"] else 0
-            if eps + eps_dot <= p["eps_goal"] or self.quiet >= p["settle"] or self.trust < p["min_step"]:
-                return StepResult(Status.CONVERGED, eps + eps_dot, eps_dot, self.labels[i], "attractor reached")
-            return StepResult(Status.RUNNING, eps + eps_dot, eps_dot, self.labels[i])
-        if self.trust < p["min_step"]:
-            return StepResult(Status.FAILED, eps, 0.0, reason="no finger can move")
-        return StepResult(Status.CONVERGED, eps, 0.0, reason="no tangential push")
+            done = eps + eps_dot <= p["eps_goal"] or self.quiet >= p["settle"] or self.trust < p["min_step"]
+            return StepResult(Status.CONVERGED if done else Status.RUNNING, eps + eps_dot, eps_dot, self.labels[i])
+        stuck = self.trust < p["min_step"]  # every probe failed, or there is nothing to push along
+        return StepResult(Status.FAILED if stuck else Status.CONVERGED, eps, 0.0, reason="no probe moved")
 
 
 class BalanceParameters(BaseModel):
-    """``[parameters.quality]`` keys of ``metric = "balance"``."""
-
+    """``[parameters.quality]`` keys of ``metric = "balance"``: ``length_scale`` (m)."""
     model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
-    length_scale: float = Field(default=0.05, gt=0, allow_inf_nan=False, description="m: torque / length_scale")
+    length_scale: float = Field(default=0.05, gt=0, allow_inf_nan=False)
 
 
 class BalanceMetric:
     """The distance from the origin to the convex hull of the contacts' unit normal wrenches
-    ``(n_i, (p_i - centroid) x n_i / length_scale)``: the least net wrench that unit-sum,
-    non-negative normal forces leave (no friction). 0: the normals alone hold the object.
+    ``(n_i, (p_i - centroid) x n_i / length_scale)``: the least net wrench that non-negative
+    normal forces summing to 1 leave (no friction); 0: the normals alone hold the object.
     Score ``clip(1 - value, 0, 1)``; fewer than two distinct contacts: ``inf``, score 0."""
 
     name, worst = "balance", math.inf
@@ -106,10 +100,8 @@ class BalanceMetric:
         points, normals = np.asarray(points, float), np.asarray(normals, float)
         if len(points) < 2 or np.ptp(points, axis=0).max() < 1e-9:
             return math.inf
-        arms = (points - points.mean(axis=0)) / self.length_scale
-        wrenches = np.hstack([normals, np.cross(arms, normals)]).T  # (6, k)
-        big = 1e3  # the row that makes the weights sum to 1
-        weights, _ = nnls(np.vstack([wrenches, big * np.ones(len(points))]), np.r_[np.zeros(6), big])
+        wrenches = np.hstack([normals, np.cross((points - points.mean(axis=0)) / self.length_scale, normals)]).T
+        weights, _ = nnls(np.vstack([wrenches, 1e3 * np.ones(len(points))]), np.r_[np.zeros(6), 1e3])  # sum 1
         return float(np.linalg.norm(wrenches @ (weights / weights.sum())))
 
     def score(self, value: float) -> float:
@@ -117,12 +109,20 @@ class BalanceMetric:
 
 
 class TaxelSensor:
-    """A fingertip taxel array: the position snaps to a grid of ``pitch`` m (hand frame);
-    the normal turns by Gaussian noise of ``normal_noise`` rad per tangential axis, drawn
-    from the trial's generator. Ignores the schedule's ``[world]`` noise: it has its own."""
+    """The ``taxel_contact`` sensor type's binding, ``build(sensor, rng, *, position_noise,
+    normal_noise)``: a fingertip taxel array with its own noise model, from the sensor's
+    ``robot.toml`` ``parameters = { pitch = m, normal_noise = rad }`` (defaults 1 mm, 0.02):
+    the position snaps to a grid of ``pitch`` (hand frame); the normal turns by Gaussian
+    noise of ``normal_noise`` per tangential axis, drawn from *rng*. The schedule's
+    ``[world]`` noise figures are ignored."""
 
-    def __init__(self, pitch: float, normal_noise: float, rng: np.random.Generator):
-        self.pitch, self.normal_noise, self.rng = pitch, normal_noise, rng
+    def __init__(self, sensor, rng: np.random.Generator, *, position_noise: float, normal_noise: float):
+        keys = {"pitch": 0.001, "normal_noise": 0.02} | dict(sensor.parameters)
+        if set(keys) != {"pitch", "normal_noise"} or not all(
+                isinstance(v, (int, float)) and math.isfinite(v) and v >= 0 for v in keys.values()):
+            raise SensorError(f"{sensor.name}: parameters are pitch (m) and normal_noise (rad), finite and >= 0; "
+                              f"got {dict(sensor.parameters)}")
+        self.pitch, self.noise, self.rng = float(keys["pitch"]), float(keys["normal_noise"]), rng
 
     def sense(self, finger: str, position: np.ndarray, normal: np.ndarray) -> ContactReading:
         position, normal = np.asarray(position, float), np.asarray(normal, float)
@@ -130,17 +130,5 @@ class TaxelSensor:
             position = np.round(position / self.pitch) * self.pitch
         normal = normal / np.linalg.norm(normal)
         xi = self.rng.standard_normal(3)
-        turned = normal + self.normal_noise * (xi - (xi @ normal) * normal)
+        turned = normal + self.noise * (xi - (xi @ normal) * normal)
         return ContactReading(finger, True, position.copy(), turned / np.linalg.norm(turned))
-
-
-def taxel_sensor(sensor, rng, *, position_noise: float, normal_noise: float) -> TaxelSensor:
-    """The ``taxel_contact`` type's binding: ``parameters = { pitch = m, normal_noise = rad }``
-    of the sensor's ``robot.toml`` entry (defaults 1 mm, 0.02 rad)."""
-    keys = dict(sensor.parameters)
-    if not set(keys) <= {"pitch", "normal_noise"}:
-        raise SensorError(f"{sensor.name}: unknown parameters {sorted(set(keys) - {'pitch', 'normal_noise'})}")
-    pitch, noise = (keys.get(k, d) for k, d in (("pitch", 0.001), ("normal_noise", 0.02)))
-    if not all(isinstance(v, (int, float)) and math.isfinite(v) and v >= 0 for v in (pitch, noise)):
-        raise SensorError(f"{sensor.name}: pitch and normal_noise must be finite numbers >= 0")
-    return TaxelSensor(float(pitch), float(noise), rng)
