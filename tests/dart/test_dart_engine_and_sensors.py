@@ -144,3 +144,19 @@ def test_object_families_come_from_the_plugins():
 
     with pytest.raises(ScheduleError, match="did you mean 'cylinder'"):
         kernel.sample_object("cylindre", np.random.default_rng(0))
+
+
+def test_the_demo_distribution_s_potential_runs_through_the_engine(setting, monkeypatch):
+    """tests/kernel/plugin_dist: a third party's potential is not just a name in the basis."""
+    import pathlib
+
+    monkeypatch.syspath_prepend(str(pathlib.Path(__file__).parents[1] / "kernel" / "plugin_dist"))
+    import cb_demo_plugin
+
+    _, _, world = setting
+    kernel = Kernel([cb_demo_plugin], entry_points=False)
+    engine = TrialEngine(kernel, world, budget=10)
+    _begin(world)
+    engine.begin()
+    run = engine.run(engine.activate(kernel.basis("salisbury")["poke(1)"]))
+    assert run.status is Status.CONVERGED and engine.spent == 3 and world.engaged == ("1",)
