@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Container
 from dataclasses import dataclass, field
+from typing import Any
 
 from controlbasis.control import Status
 from controlbasis.engine import Activation, TrialEngine
@@ -23,7 +24,6 @@ from controlbasis.kernel import Kernel, Session
 from controlbasis.learning.qlearning import canonical_key
 from controlbasis.learning.spec import Learner as QLearner  # any cb_learners algorithm
 
-from ..grasp.controller import ControllerParams
 from .trials import TrialSetup, begin_trial, sensed_score, true_score
 
 TERMINATE = "terminate"
@@ -71,7 +71,7 @@ class _Activation:
 class HapticPolicyRunner:
     """Runs episodes in one world with one supervised session and one model set."""
 
-    def __init__(self, world, session: Session, models: HapticModelSet, control: ControllerParams, *,
+    def __init__(self, world, session: Session, models: HapticModelSet, control: Any, *,
                  haptic, metric, timeout: int, decide_on_pattern: bool = True):
         """*session*'s basis may hold other controllers (a reach, say); the policy chooses
         among the controllers *models* describe. *haptic*: the model family's validated
