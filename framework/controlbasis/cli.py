@@ -239,8 +239,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     kernel, schedule = _load(args.schedule, args.set)
     summary_path = run_schedule(
-        kernel, schedule, Path(args.out), seed=args.seed, resume=args.resume, executor=executor_from_args(args),
-        progress=not args.quiet,
+        kernel, schedule, args.out, seed=args.seed, resume=args.resume, executor=executor_from_args(args),
+        progress=not args.quiet, force=args.force,
     )
     for line in headline_lines(kernel, schedule, read_json(summary_path)):
         print(line)
@@ -287,6 +287,7 @@ def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
     *plugins* adds its plugins' subcommands (``cb_add_commands``)."""
     from .runs.compare import add_commands as add_compare_command
     from .runs.executors import add_executor_arguments
+    from .runs.folder import out_argument
     from .runs.sweep import add_commands as add_sweep_command
 
     parser = argparse.ArgumentParser(
@@ -338,9 +339,11 @@ def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="run an experiment schedule")
     p.add_argument("schedule", help="schedule file (or a name under schedules/)")
-    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--out", required=True, type=out_argument, help="output directory")
     p.add_argument("--seed", type=seed_argument, default=None, help="override the schedule's seed")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoints in --out")
+    p.add_argument("--force", action="store_true",
+                   help="run into a folder that holds files but no run (none of them is removed)")
     add_executor_arguments(p)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     _add_set_argument(p)

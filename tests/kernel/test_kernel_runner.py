@@ -32,9 +32,10 @@ def counting_plugin():
     return plugin
 
 
-def go(schedule, out, seed, resume=False):
+def go(schedule, out, seed, resume=False, force=False):
     kernel = Kernel.for_schedule(schedule, plugins=[counting_plugin()], builtins=(), entry_points=False)
-    return json.loads(run_schedule(kernel, schedule, out, seed=seed, resume=resume, progress=False).read_text())
+    return json.loads(run_schedule(kernel, schedule, out, seed=seed, resume=resume, progress=False,
+                                   force=force).read_text())
 
 
 def test_a_run_resumes_only_into_a_folder_of_the_same_schedule_and_seed(tmp_path):
@@ -56,12 +57,16 @@ def test_a_run_resumes_only_into_a_folder_of_the_same_schedule_and_seed(tmp_path
     assert holds_run(out, schedule, 2) and not holds_run(out, schedule, 1)
 
 
-def test_a_folder_without_a_record_resumes_and_is_claimed(tmp_path):
+def test_a_folder_with_files_but_no_record_is_refused_unless_forced(tmp_path):
     schedule, out = load_schedule(write(tmp_path, SCHEDULE)), tmp_path / "run"
     out.mkdir()
-    (out / "steps.json").write_text("4")  # a run from before the record existed
-    assert go(schedule, out, 0, resume=True)["steps"] == 5
+    (out / "steps.json").write_text("4")  # the user's, or a run from before the record existed
+    with pytest.raises(ControlBasisError, match=r"run: holds files but no run record .*--force"):
+        go(schedule, out, 0, resume=True)
+    assert (out / "steps.json").read_text() == "4" and not (out / MANIFEST).exists()
+    assert go(schedule, out, 0, resume=True, force=True)["steps"] == 5
     assert holds_run(out, schedule, 0)
+    assert go(schedule, tmp_path / "empty", 0)["steps"] == 1  # an empty or new folder needs no force
 
 
 def test_an_output_folder_that_cannot_be_made_is_a_clean_error(tmp_path):
@@ -126,15 +131,16 @@ def test_a_new_run_leaves_nothing_of_the_run_before_to_resume(tmp_path):
     schedule, out = load_schedule(write(tmp_path, SCHEDULE)), tmp_path / "run"
     kill_in: dict = {}
 
-    def attempt(seed, resume=False):
+    def attempt(seed, resume=False, force=False):
         kernel = Kernel.for_schedule(schedule, plugins=[phased_plugin(kill_in)], builtins=(), entry_points=False)
-        return json.loads(run_schedule(kernel, schedule, out, seed=seed, resume=resume, progress=False).read_text())
+        return json.loads(run_schedule(kernel, schedule, out, seed=seed, resume=resume, progress=False,
+                                       force=force).read_text())
 
     out.mkdir()
     (out / "my_notes.md").write_text("mine")
     kill_in["phase"] = "p2"
     with pytest.raises(KeyboardInterrupt):
-        attempt(1)
+        attempt(1, force=True)  # a folder of the user's: only with --force
     (out / "analysis.csv").write_text("mine too")  # a file of the user's, added between runs
     assert (out / "checkpoints" / "p2").is_dir()  # seed 1's phase 2, begun
     kill_in["phase"] = "p1"

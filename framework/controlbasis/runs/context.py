@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 from pydantic import BaseModel
 
+from .folder import refuse_links
 from .executors import ExecutorConfig, resumable_map
 
 if TYPE_CHECKING:
@@ -63,6 +64,6 @@ class RunContext:
         tasks that finished before the kill. Results must be JSON data and numpy arrays, and are
         returned as read back from those files (see :func:`~controlbasis.runs.executors.resumable_map`). The
         runner removes ``out/checkpoints`` once the summary is written."""
-        folder = self.out / CHECKPOINTS / phase
+        folder = refuse_links(self.out, CHECKPOINTS, phase)
         return resumable_map(function, items, folder, self.executor,
                              resume=self.resumable(folder / "tasks.json"), on_result=on_result)

@@ -24,7 +24,6 @@ import concurrent.futures
 import json
 import multiprocessing
 import os
-import shutil
 import signal
 import socket
 import threading
@@ -39,6 +38,7 @@ import numpy as np
 
 from ..artifacts import json_data, read_json, read_npz, write_bytes, write_npz
 from ..errors import ControlBasisError, ModelError
+from .folder import clear_task_folder
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -346,7 +346,7 @@ def resumable_map(
     if resume and (folder / "tasks.json").exists():
         saved = _saved_results(folder, expected)
     else:
-        shutil.rmtree(folder, ignore_errors=True)
+        clear_task_folder(folder)
         folder.mkdir(parents=True, exist_ok=True)
         write_bytes(folder / "tasks.json", json.dumps(expected).encode())
     out: list[Any] = [None] * len(items)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import numbers
-import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -16,6 +15,7 @@ from ..kernel import Kernel
 from ..schedule import Schedule, source_of
 from .context import CHECKPOINTS, RunContext
 from .executors import ExecutorConfig
+from .folder import clear_checkpoints, is_unclaimed, locked, refuse_links
 
 
 RUN_FORMAT = "controlbasis.run/1"
@@ -55,17 +55,24 @@ def setting_changes(recorded: Any, current: dict, here: str) -> str:
     return listed + (f"; and {len(changed) - 3} more" if len(changed) > 3 else "")
 
 
-def claim_run(out: Path, schedule: Schedule, seed: int, *, resume: bool) -> None:
+def claim_run(out: Path, schedule: Schedule, seed: int, *, resume: bool, force: bool = False) -> None:
     """Record in *out* the schedule and seed run there. A resumed run must match the record:
     checkpoints of another schedule or seed would be continued into a result of neither.
 
     A new run (no *resume*, or no record yet) writes the record afresh, and the record's
     modification time marks the claim: what an earlier run left in *out* is older, and
     :meth:`RunContext.resumable` never lets this run continue from it. Of that run, the
-    kernel removes its own files (``summary.json``, ``checkpoints/``); nothing else in the
-    folder is touched, and the experiment's outputs are overwritten as it writes them.
+    kernel removes its own files (``summary.json``, the task results under
+    ``checkpoints/``, see :func:`~.folder.clear_checkpoints`); nothing else in the folder is
+    touched, and the experiment's outputs are overwritten as it writes them. A folder with
+    files but no record is refused unless *force* (then nothing of it is removed).
     """
-    path = out / MANIFEST
+    path = refuse_links(out, MANIFEST)
+    refuse_links(out, CHECKPOINTS)
+    if is_unclaimed(out, MANIFEST) and not force:
+        raise ControlBasisError(f"{out}: holds files but no run record ({MANIFEST}); run into a new or empty "
+                                "folder, or pass --force to run into this one (its files stay, but the run's "
+                                "outputs, summary.json among them, overwrite those of the same name)")
     content = _record(schedule, seed)
     held = read_json(path) if path.exists() else None
     if resume and held is not None:
@@ -86,8 +93,8 @@ def claim_run(out: Path, schedule: Schedule, seed: int, *, resume: bool) -> None
             "settings it was run with, or run into another --out"
         )
     if held is not None:
-        shutil.rmtree(out / CHECKPOINTS, ignore_errors=True)
-        (out / "summary.json").unlink(missing_ok=True)
+        clear_checkpoints(out / CHECKPOINTS)
+        refuse_links(out, "summary.json").unlink(missing_ok=True)
     write_json(path, content)
 
 
@@ -117,6 +124,7 @@ def run_schedule(
     workers: int = 1,
     executor: ExecutorConfig | None = None,
     progress: bool = True,
+    force: bool = False,
 ) -> Path:
     """Run *schedule*'s experiment into *out*; returns the path of ``summary.json``.
 
@@ -126,6 +134,9 @@ def run_schedule(
     left in *out* and ends with the same summary as an uninterrupted run; *out* must hold a
     run of the same schedule and seed (``run_schedule.json``, see :func:`claim_run`).
     ``out/checkpoints`` (:meth:`RunContext.map`) is removed once the summary is written.
+    The run holds *out*'s lock throughout (:func:`~.folder.locked`): a second run into
+    *out* is refused while this one runs. *force*: run into a folder that holds files but
+    no run record (see :func:`claim_run`).
     *executor* runs the experiment's independent work (default: *workers* local processes);
     every executor gives the same summary apart from ``timing``.
     """
@@ -134,39 +145,39 @@ def run_schedule(
             raise ControlBasisError(f"seed: need a non-negative integer, got {seed!r}")
         seed = int(seed)
     check_runnable(kernel, schedule)
-    experiments = kernel.experiments
     parameters, world = kernel.experiment_parameters(schedule), kernel.experiment_world(schedule)
+    seed = schedule.seed if seed is None else seed
     out = output_dir(out)
-    claim_run(out, schedule, schedule.seed if seed is None else seed, resume=resume)
-    output_dir(out / "figures")
-    context = RunContext(
-        kernel=kernel,
-        schedule=schedule,
-        parameters=parameters,
-        world=world,
-        out=out,
-        seed=schedule.seed if seed is None else seed,
-        resume=resume,
-        executor=executor or ExecutorConfig("local", max(1, workers)),
-        progress=progress,
-        claimed_ns=claimed_ns(out),
-    )
-    started = time.perf_counter()
-    summary = experiments[schedule.experiment].run(context)
-    summary = {
-        "schedule": schedule.name,
-        "experiment": schedule.experiment,
-        "seed": context.seed,
-        **summary,
-    }
-    timing = summary.setdefault("timing", {})
-    timing["wall_s"] = round(time.perf_counter() - started, 3)
-    counts = [key for key, value in timing.items() if isinstance(value, int) and not isinstance(value, bool)]
-    for key in counts if timing["wall_s"] > 0 else ():
-        timing[f"{key}_per_s"] = round(timing[key] / timing["wall_s"], 1)
-    path = out / "summary.json"
-    write_json(path, summary)
-    shutil.rmtree(out / CHECKPOINTS, ignore_errors=True)  # the finished tasks of an unfinished run
+    with locked(out):
+        claim_run(out, schedule, seed, resume=resume, force=force)
+        output_dir(refuse_links(out, "figures"))
+        context = RunContext(
+            kernel=kernel,
+            schedule=schedule,
+            parameters=parameters,
+            world=world,
+            out=out,
+            seed=seed,
+            resume=resume,
+            executor=executor or ExecutorConfig("local", max(1, workers)),
+            progress=progress,
+            claimed_ns=claimed_ns(out),
+        )
+        started = time.perf_counter()
+        summary = {
+            "schedule": schedule.name,
+            "experiment": schedule.experiment,
+            "seed": seed,
+            **kernel.experiments[schedule.experiment].run(context),
+        }
+        timing = summary.setdefault("timing", {})
+        timing["wall_s"] = round(time.perf_counter() - started, 3)
+        counts = [key for key, value in timing.items() if isinstance(value, int) and not isinstance(value, bool)]
+        for key in counts if timing["wall_s"] > 0 else ():
+            timing[f"{key}_per_s"] = round(timing[key] / timing["wall_s"], 1)
+        path = refuse_links(out, "summary.json")
+        write_json(path, summary)
+        clear_checkpoints(out / CHECKPOINTS)  # the finished tasks of an unfinished run
     return path
 
 

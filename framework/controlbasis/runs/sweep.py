@@ -30,6 +30,7 @@ from ..errors import ControlBasisError, ModelError
 from ..experiment import Headline
 from ..schedule import Schedule, source_of
 from .executors import ExecutorConfig, add_executor_arguments, executor_from_args, map_tasks
+from .folder import out_argument
 
 SWEEP_FORMAT = "controlbasis.sweep/1"
 MANIFEST = "sweep_schedule.json"
@@ -350,7 +351,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("sweep", help="run a schedule over several seeds and aggregate the summaries")
     p.add_argument("schedule", help="schedule file (or a name under schedules/)")
     p.add_argument("--seeds", required=True, help="seeds to run: '0-9', '0,3,5' or '0-2,7'")
-    p.add_argument("--out", required=True, help="output directory (seed_<n>/, sweep.json, sweep.png); the seeds "
+    p.add_argument("--out", required=True, type=out_argument, help="output directory (seed_<n>/, sweep.json, sweep.png); the seeds "
                    "finished there are reused and the unfinished ones continue from their checkpoints")
     p.add_argument("--resume", action="store_true",
                    help="what a sweep always does (see --out); accepted as `run` and `reproduce` take it")

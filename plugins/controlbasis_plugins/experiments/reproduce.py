@@ -20,6 +20,7 @@ from controlbasis.artifacts import read_json, write_bytes
 from controlbasis.kernel import Kernel
 from controlbasis.paths import schedules_dir
 from controlbasis.runs.executors import ExecutorConfig, map_tasks
+from controlbasis.runs.folder import out_argument
 from controlbasis.runs.runner import holds_run, run_schedule
 from controlbasis.schedule import Schedule, load_schedule
 
@@ -369,7 +370,7 @@ def add_command(subparsers) -> None:
     from controlbasis.runs.executors import add_executor_arguments
 
     p = subparsers.add_parser("reproduce", help="run the paper's experiments and write DIR/report.md")
-    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--out", required=True, type=out_argument, help="output directory")
     p.add_argument("--quick", action="store_true", help="reduced trial counts, a smoke test not comparable with the paper "
                                                       "(about a minute with --workers 2 on an idle machine)")
     p.add_argument("--seed", type=seed_argument, default=0, help="seed of every part (default 0)")
