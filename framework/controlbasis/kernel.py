@@ -183,7 +183,7 @@ class Kernel:
     def basis(self, robot: str | Robot) -> ControlBasis:
         """The control basis composed for *robot* from every plugin's potentials."""
         robot = self.robot(robot)
-        return compose_basis(robot.name, robot.sensors, robot.effectors, self.potentials)
+        return compose_basis(robot.name, robot.sensors, robot.effectors, self.potentials, self.resource_types)
 
     # --- behaviour: worlds, controllers, metrics -----------------------------------------
 
@@ -206,8 +206,14 @@ class Kernel:
         loaded = self.robot(robot)
         where = robot if isinstance(robot, str) else str(loaded.directory or loaded.name)
         types = self.resource_types
-        sensors = {s.label: functools.partial(types[s.type].build, s)
-                   for s in loaded.sensors if types[s.type].build is not None}
+        sensors = {}
+        for s in loaded.sensors:
+            if types[s.type].build is None:
+                continue
+            if s.label in sensors:
+                raise RobotError(f"{loaded.source}: sensors {sensors[s.label].args[0].name!r} and {s.name!r} both "
+                                 f"read finger {s.label!r}; a world reads one contact sensor per finger")
+            sensors[s.label] = functools.partial(types[s.type].build, s)
         return self.world_spec(loaded).build(where, sensors=sensors, **options)
 
     def controller(self, controller: ControllerSpec, params: Any = None) -> Controller:

@@ -28,12 +28,15 @@ class ResourceType:
     ``build(sensor, rng, *, position_noise, normal_noise)`` returns the
     :class:`~controlbasis.contact.ContactSensor` a world reads that sensor's contacts
     through. ``None``: the world that simulates the type reads it itself (a camera, say).
+    ``provides`` names a type this one can stand in for (a taxel sensor reports what a
+    ``contact`` sensor does): potentials needing that type bind this one too.
     """
 
     name: str
     kind: Literal["sensor", "effector"]
     description: str = ""
     build: Callable[..., Any] | None = None
+    provides: str | None = None
 
 
 @dataclass(frozen=True)
@@ -174,17 +177,25 @@ def compose_basis(
     sensors: tuple[Sensor, ...],
     effectors: tuple[Effector, ...],
     potentials: list[PotentialSpec],
+    types: Mapping[str, ResourceType] | None = None,
 ) -> ControlBasis:
-    """Every consistent (potential, sensors, effectors) triple, as a :class:`ControlBasis`."""
+    """Every consistent (potential, sensors, effectors) triple, as a :class:`ControlBasis`.
+    A resource is of the type a potential needs if its type is that type or, in *types*,
+    ``provides`` it."""
+    types = types or {}
+
+    def is_a(resource, needed: str) -> bool:
+        return resource.type == needed or getattr(types.get(resource.type), "provides", None) == needed
+
     by_name = {e.name: e for e in effectors}
     controllers: list[ControllerSpec] = []
     for potential in potentials:
-        matching = [s for s in sensors if s.type == potential.sensor_type]
+        matching = [s for s in sensors if is_a(s, potential.sensor_type)]
         if potential.paired:
             channels = [
                 (s, by_name[s.effector])
                 for s in matching
-                if s.effector in by_name and by_name[s.effector].type == potential.effector_type
+                if s.effector in by_name and is_a(by_name[s.effector], potential.effector_type)
             ]
             for subset in _subsets(channels, potential.min_count, potential.max_count):
                 if len({e.name for _, e in subset}) < len(subset):
@@ -200,7 +211,7 @@ def compose_basis(
                     )
                 )
         else:
-            targets = [e for e in effectors if e.type == potential.effector_type]
+            targets = [e for e in effectors if is_a(e, potential.effector_type)]
             for subset in _subsets(matching, potential.min_count, potential.max_count):
                 for effector in targets:
                     labels = tuple(s.label for s in subset) + (effector.label,)

@@ -160,3 +160,41 @@ def test_the_demo_distribution_s_potential_runs_through_the_engine(setting, monk
     engine.begin()
     run = engine.run(engine.activate(kernel.basis("salisbury")["poke(1)"]))
     assert run.status is Status.CONVERGED and engine.spent == 3 and world.engaged == ("1",)
+
+
+def _marked_robot(tmp_path, second_sensor: bool = False):
+    folder = tmp_path / "marked"
+    shutil.copytree(robots_dir() / "salisbury", folder)
+    toml = (folder / "robot.toml").read_text().replace('name = "salisbury"', 'name = "marked"')
+    toml = toml.replace('name = "tactile_1"\ntype = "contact"', 'name = "tactile_1"\ntype = "marked_contact"\n'
+                        'parameters = { offset = 0.01 }')
+    if second_sensor:
+        toml = toml.replace("[parameters]\n", '[[sensors]]\nname = "extra_1"\ntype = "marked_contact"\nlabel = "1"\n'
+                            'effector = "finger_1"\nparameters = { offset = 0.0 }\n\n[parameters]\n', 1)
+    (folder / "robot.toml").write_text(toml)
+    return folder
+
+
+class _ProvidingPlugin(_SensorPlugin):
+    @hookimpl
+    def cb_resource_types(self):
+        return [ResourceType("marked_contact", "sensor", "a contact sensor 1 cm off", build=_MarkedSensor,
+                             provides="contact")]
+
+
+def test_a_sensor_type_that_provides_contact_binds_the_grasp_potential(tmp_path):
+    folder = _marked_robot(tmp_path)
+    without = Kernel([_SensorPlugin()]).basis(str(folder)).names
+    assert "grasp(T,2)" in without and "grasp(T,1)" not in without  # tactile_1 is no 'contact' sensor
+    basis = Kernel([_ProvidingPlugin()]).basis(str(folder))
+    assert set(basis.names) == {"grasp(T,1)", "grasp(T,2)", "grasp(1,2)", "grasp(T,1,2)"}
+    assert basis["grasp(T,1)"].sensors == ("tactile_T", "tactile_1")
+
+
+def test_two_contact_sensors_on_one_finger_are_refused_by_the_world(tmp_path):
+    from controlbasis.errors import RobotError
+
+    folder = _marked_robot(tmp_path, second_sensor=True)
+    with pytest.raises(RobotError, match="sensors 'tactile_1' and 'extra_1' both read finger '1'"):
+        Kernel([_ProvidingPlugin()]).world(str(folder), position_noise=0.0, normal_noise=0.0,
+                                           rng=np.random.default_rng(0))

@@ -64,13 +64,15 @@ def test_every_contribution_passes_its_checker(plugin):
     checks.check_visual_feature_family(kernel.visual_feature_family("orientation_histogram"))
     robot = str(EXAMPLE / "squeeze_hand")
     basis = kernel.basis(robot)
-    assert basis.names == ("squeeze(T,1)", "squeeze(T,2)", "squeeze(1,2)", "squeeze(T,1,2)")
+    squeezes = ("squeeze(T,1)", "squeeze(T,2)", "squeeze(1,2)", "squeeze(T,1,2)")
+    # taxel_contact provides 'contact': the built-in wrench residual binds it too.
+    assert basis.names == ("grasp(T,1)", "grasp(T,2)", "grasp(1,2)", "grasp(T,1,2)") + squeezes
     world = kernel.world(robot, position_noise=0.0005, normal_noise=0.02, rng=np.random.default_rng(0))
     assert {type(s).__name__ for s in world.sensors.values()} == {"TaxelSensor"}  # the robot's sensor type
     for family in ("cylinder", "rectangular_prism", "triangular_prism"):
         obj = kernel.sample_object(family, np.random.default_rng(1))
         checks.check_world(world, obj)
-        for spec in basis:
+        for spec in (basis[name] for name in squeezes):
             def prepare(spec=spec, obj=obj):
                 world.reseed(np.random.default_rng(3))
                 world.reset(obj, 0.3)

@@ -93,3 +93,28 @@ def test_each_quality_table_of_the_trajectory_is_checked(tmp_path):
     schedule = load_schedule(tmp_path / "t.toml")
     with pytest.raises(ScheduleError, match=r"parameters\.visual\.quality\.metric: unknown grasp metric 'mu1'"):
         Kernel.for_schedule(schedule).check(schedule)
+
+
+def test_a_second_potential_on_the_same_fingers_must_be_named_for_the_grasp_types(tmp_path):
+    """The visual grasp types are finger sets (T, 1 and T, 1, 2); with two potentials binding
+    them the schedule names the one to use, and check says so before anything runs."""
+    import types
+
+    from controlbasis import hookimpl
+    from controlbasis.resources import PotentialSpec
+    from controlbasis.cli import with_settings
+    from controlbasis_plugins.grasp.controller import grasp_control_law
+
+    twin = types.ModuleType("twin_potential")
+    twin.cb_potentials = hookimpl(lambda: [PotentialSpec("wrench_twin", "twin", "contact", "finger", min_count=2,
+                                                         control_law=grasp_control_law)])
+    for name, table in (("visual_context", "parameters.data"), ("haptic_then_visual", "parameters.visual.data")):
+        path = tmp_path / f"{name}.toml"
+        path.write_text((SCHEDULES / f"{name}.toml").read_text())
+        schedule = load_schedule(path)
+        kernel = Kernel.for_schedule(schedule, plugins=[twin])
+        pattern = (rf"{table}\.potential: grasp type 'two': .*2 controllers \(grasp\(T,1\), twin\(T,1\)\) "
+                   rf"binds T, 1; name the one to use in {table}\.potential \(one of: wrench_residual, wrench_twin\)")
+        with pytest.raises(ScheduleError, match=pattern):
+            kernel.check(schedule)
+        kernel.check(with_settings(schedule, [f'{table}.potential="wrench_twin"']))

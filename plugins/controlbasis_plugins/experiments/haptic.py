@@ -39,7 +39,7 @@ from .common import ControlModel, HapticModelsModel, ScoredBy, check_simulated_h
 from .figures import learning_curves, policy_comparison, score_histograms
 from .policy import HapticPolicyRunner, stop_states_of
 from .progress import progress_bar
-from .trials import WorldConfig, begin_trial, run_to_convergence, setups, trial_rng, true_score
+from .trials import WorldConfig, begin_trial, run_to_convergence, setups, stage_controllers, trial_rng, true_score
 
 CHECKPOINT_FORMAT = "controlbasis.haptic.checkpoint/1"
 
@@ -119,18 +119,18 @@ def _runner(schedule, world_config: WorldConfig, models: HapticModelSet, params:
 def model_epoch(task: tuple) -> dict:
     """One model-building epoch: its observations, the probes it took and the score of the
     grasp it ended in (a map_tasks task)."""
-    world_config, setup, labels, control, timeout, quality = task
+    world_config, setup, controller, control, timeout, quality = task
     world, kernel = world_config.world(), world_config.kernel()
     begin_trial(world, setup, kernel)
-    run = run_to_convergence(world, labels, control, timeout, kernel)
+    run = run_to_convergence(world, controller, control, timeout, kernel)
     return {"observations": run.observations, "probes": run.probes, "status": run.status,
-            "score": true_score(world, labels, quality.build(kernel))}
+            "score": true_score(world, controller.labels, quality.build(kernel))}
 
 
-def build_phase(context: RunContext, basis, families, world_config, params) -> HapticModelSet:
+def build_phase(context: RunContext, controllers, families, world_config, params) -> HapticModelSet:
     """Phase 1: the model epochs, and the haptic model family's categories fitted on them.
     Writes ``models.json`` (the set's ``to_dict()``) and ``models_run.json`` (the epochs'
-    probes, scores and observations)."""
+    probes, scores and observations). *controllers*: those the models stage explores."""
     path, run_path = context.out / "models.json", context.out / "models_run.json"
     if context.resumable(path) and context.resumable(run_path) and "epochs" in read_json(run_path):
         models = context.kernel.load_haptic_models(path)
@@ -140,18 +140,18 @@ def build_phase(context: RunContext, basis, families, world_config, params) -> H
         return models
     schedule = context.schedule
     tasks, keys, replay_order = [], [], []
-    for ci, c in enumerate(basis):
+    for ci, c in enumerate(controllers):
         for fi, family in enumerate(families):
             for s in setups(context.seed, f"models/{c.name}/{family}", schedule.trials.model_epochs, families, family):
-                tasks.append((world_config, s, c.labels, params.control.params(), schedule.trials.timeout_probes,
+                tasks.append((world_config, s, c, params.control.params(), schedule.trials.timeout_probes,
                               params.quality))
                 keys.append((c.name, family))
                 replay_order.append((s.index, fi, ci))
     with progress_bar(len(tasks), "model epochs", context.progress) as bar:
         runs = context.map(model_epoch, tasks, "model_epochs", on_result=lambda i, r: bar.update())
-    datasets: dict[str, list[np.ndarray]] = {c.name: [] for c in basis}
-    tags: dict[str, list[str]] = {c.name: [] for c in basis}
-    scores: dict[str, dict[str, list[float]]] = {c.name: {f: [] for f in families} for c in basis}
+    datasets: dict[str, list[np.ndarray]] = {c.name: [] for c in controllers}
+    tags: dict[str, list[str]] = {c.name: [] for c in controllers}
+    scores: dict[str, dict[str, list[float]]] = {c.name: {f: [] for f in families} for c in controllers}
     for (controller, family), epoch in zip(keys, runs):
         datasets[controller].append(np.asarray(epoch["observations"], float).reshape(-1, 2))
         tags[controller].append(family)
@@ -280,7 +280,8 @@ def evaluation_trial(task: tuple) -> dict:
     out = {"family": setup.family, "alone": {}}
     for name, labels in runner.labels.items():
         begin_trial(world, setup, runner.kernel)
-        run = run_to_convergence(world, labels, params.control.params(), schedule.trials.timeout_probes, runner.kernel)
+        run = run_to_convergence(world, runner.session.basis[name], params.control.params(),
+                                 schedule.trials.timeout_probes, runner.kernel)
         out["alone"][name] = {"score": true_score(world, labels, runner.metric), "probes": run.probes}
     learned = runner.episode(setup, _load_learner(schedule, learner_json, "learner", runner.kernel))
     out["learned"] = {"score": learned.score, "probes": learned.probes, "controllers": learned.controllers}
@@ -332,7 +333,8 @@ def run(context: RunContext) -> dict:
     world_config = context.world.config(schedule.robot, schedule.plugins)
     timing = {}
     started = time.perf_counter()
-    models = build_phase(context, basis, families, world_config, params)
+    models = build_phase(context, stage_controllers(basis, schedule, "haptic_models"), families, world_config,
+                         params)
     timing["models_s"] = time.perf_counter() - started
     runner = _runner(schedule, world_config, _models_cached(str((context.out / "models.json").resolve()),
                                                             schedule.plugins), params)

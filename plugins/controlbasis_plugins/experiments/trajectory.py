@@ -41,8 +41,8 @@ from .common import check_simulated_hand, stats
 from .figures import score_histograms
 from .haptic import HapticParameters, _load_learner, _models_cached, _runner, build_phase, train_phase
 from .progress import progress_bar
-from .trials import begin_trial, run_to_convergence, setups, trial_rng, true_score
-from .visual import VisualParameters, check_features, grasp_stats, load_learner, recommend_grasp, train_learner
+from .trials import begin_trial, run_to_convergence, setups, stage_controllers, trial_rng, true_score
+from .visual import VisualParameters, check_features, check_grasp_types, grasp_stats, load_learner, recommend_grasp, train_learner
 from .visual_data import GRASP_CONTROLLERS, DataSettings, build_data, object_image
 
 log = logging.getLogger("controlbasis.trajectory")
@@ -64,6 +64,7 @@ def check_trajectory(kernel, schedule, params: TrajectoryParameters) -> None:
     """``ExperimentSpec.check``: a simulated hand, and feature families the plugins know."""
     check_simulated_hand(kernel, schedule, params)
     check_features(kernel, schedule, params.visual.learner, "parameters.visual.learner")
+    check_grasp_types(kernel, schedule, params.visual.data, "parameters.visual.data")
 
 
 class StageLog:
@@ -118,7 +119,7 @@ _VISUAL_LEARNERS: dict[str, object] = {}
 
 def compound_trial(task: tuple) -> dict:
     """One evaluation setup under the four conditions (a map_tasks task)."""
-    (schedule, world_config, models_path, haptic, q_json, learner_path, camera, setup, names, seed) = task
+    (schedule, world_config, models_path, haptic, q_json, learner_path, camera, setup, names, seed, potential) = task
     runner = _runner(schedule, world_config, _models_cached(models_path, schedule.plugins), haptic)
     if learner_path not in _VISUAL_LEARNERS:
         _VISUAL_LEARNERS[learner_path] = load_learner(learner_path, np.random.default_rng(0), world_config.kernel())
@@ -132,19 +133,19 @@ def compound_trial(task: tuple) -> dict:
 
     native = names[int(trial_rng(seed, "compound/native-choice", setup.index).integers(len(names)))]
     begin_trial(world, setup, runner.kernel)
-    run = run_to_convergence(world, runner.labels[native], control, timeout, runner.kernel)
+    run = run_to_convergence(world, runner.session.basis[native], control, timeout, runner.kernel)
     out["native"] = {"score": true_score(world, runner.labels[native], runner.metric), "probes": run.probes}
     episode = runner.episode(setup, q)
     out["learned"] = {"score": episode.score, "probes": episode.probes}
     labels, yaw = (("T", "1"), setup.theta_h) if recommended is None else (recommended[0], recommended[1])
     begin_trial(world, setup, runner.kernel)
     world.reset(world.object, yaw)
-    run = run_to_convergence(world, labels, control, timeout, runner.kernel)
+    run = run_to_convergence(world, labels, control, timeout, runner.kernel, potential=potential)
     out["visual"] = {"score": true_score(world, labels, runner.metric), "probes": run.probes}
     if recommended is None:
         out["compound"] = dict(out["learned"])
     else:
-        first = runner.session.basis.with_labels(labels).name
+        first = runner.session.basis.with_labels(labels, potential).name
         episode = runner.episode(setup, q, theta_h=yaw, first=first)
         out["compound"] = {"score": episode.score, "probes": episode.probes}
     return out
@@ -164,7 +165,8 @@ def run(context: RunContext) -> dict:
     # 1. explore: native controllers, dynamic models.
     stages.require("haptic_models")
     started = time.perf_counter()
-    models = build_phase(haptic_context, basis, families, world_config, params.haptic)
+    models = build_phase(haptic_context, stage_controllers(basis, schedule, "haptic_models"), families,
+                         world_config, params.haptic)
     timing["explore_s"] = time.perf_counter() - started
     stages.end("models_built", models.counts()["datasets"], f"{models.counts()['retained']} models retained")
 
@@ -186,7 +188,8 @@ def run(context: RunContext) -> dict:
 
     # 3. visual: features learned from haptic utility.
     basis = context.kernel.basis(schedule.robot)
-    stages.require("visual_features", tuple(basis.with_labels(v).name for v in GRASP_CONTROLLERS.values()))
+    stages.require("visual_features", tuple(basis.with_labels(v, params.visual.data.potential).name
+                                            for v in GRASP_CONTROLLERS.values()))
     vis = params.visual
     started = time.perf_counter()
     settings = DataSettings(context.seed, vis.data, vis.camera, world_config, vis.control.params(), vis.quality,
@@ -204,8 +207,10 @@ def run(context: RunContext) -> dict:
     started = time.perf_counter()
     camera = vis.camera.camera()
     trial_setups = setups(context.seed, "compound", schedule.trials.evaluation, families)
+    natives = [c.name for c in stage_controllers(basis, schedule, "haptic_models")]  # the native baseline's
     tasks = [(schedule, world_config, models_path, params.haptic, training["learner"].to_dict(),
-              str(learner_path.resolve()), camera, s, list(basis.names), context.seed) for s in trial_setups]
+              str(learner_path.resolve()), camera, s, natives, context.seed, vis.data.potential)
+             for s in trial_setups]
     with progress_bar(len(tasks), "compound evaluation", context.progress) as bar:
         results = context.map(compound_trial, tasks, "compound", on_result=lambda i, r: bar.update())
     timing["compound_s"] = time.perf_counter() - started

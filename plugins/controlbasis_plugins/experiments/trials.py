@@ -18,6 +18,7 @@ from controlbasis import Kernel
 from controlbasis.control import Status
 from controlbasis.engine import TrialEngine
 from controlbasis.resources import ControllerSpec
+from controlbasis.schedule import match_controllers
 
 _WORLDS: dict[tuple, object] = {}
 
@@ -122,28 +123,40 @@ class ControllerRun:
 
 
 def run_to_convergence(world, controller: ControllerSpec | tuple[str, ...], control, probe_budget: int,
-                       kernel: Kernel | None = None) -> ControllerRun:
+                       kernel: Kernel | None = None, *, potential: str | None = None) -> ControllerRun:
     """Place *controller*'s fingers and run it, unsupervised, until it converges, fails or
     *probe_budget* probes are spent (status ``"timeout"``).
 
     *controller* is an entry of the robot's basis, or the labels of the fingers it binds
-    (looked up in the basis of ``world.robot``); *kernel* (default: this process's
-    built-ins) builds it from its potential's control law with tuning *control*."""
+    (looked up in the basis of ``world.robot``: the controller of *potential* binding them,
+    or the only one); *kernel* (default: this process's built-ins) builds it from its
+    potential's control law with tuning *control*."""
     kernel = kernel or Kernel.shared()
     if not isinstance(controller, ControllerSpec):
-        controller = controller_binding(kernel, world.robot, controller)
+        controller = controller_binding(kernel, world.robot, controller, potential)
     engine = TrialEngine(kernel, world, budget=probe_budget, params=control)
     run = engine.run(engine.activate(controller))
     status = "timeout" if run.status is Status.RUNNING else run.status.value
     return ControllerRun(controller.name, status, engine.spent, run.observations)
 
 
+def stage_controllers(basis, schedule, learner: str) -> list[ControllerSpec]:
+    """The controllers of *basis* that the first stage unlocking *learner* names (the
+    controllers a learning phase explores); all of *basis* if no stage unlocks it."""
+    for stage in schedule.stages:
+        if learner in stage.learners:
+            names = {n for pattern in stage.controllers for n in match_controllers(pattern, basis.names)}
+            return [c for c in basis if c.name in names]
+    return list(basis)
+
+
 _BINDINGS: dict[tuple, ControllerSpec] = {}
 
 
-def controller_binding(kernel: Kernel, robot, labels: tuple[str, ...]) -> ControllerSpec:
-    """The controller of *robot*'s basis that binds the fingers *labels* (cached per process)."""
-    key = (id(kernel), getattr(robot, "source", robot), tuple(labels))
+def controller_binding(kernel: Kernel, robot, labels: tuple[str, ...], potential: str | None = None) -> ControllerSpec:
+    """The controller of *robot*'s basis that binds the fingers *labels* (of *potential*;
+    ``None``: the only one that binds them), cached per process."""
+    key = (id(kernel), getattr(robot, "source", robot), tuple(labels), potential)
     if key not in _BINDINGS:
-        _BINDINGS[key] = kernel.basis(robot).with_labels(labels)
+        _BINDINGS[key] = kernel.basis(robot).with_labels(labels, potential)
     return _BINDINGS[key]

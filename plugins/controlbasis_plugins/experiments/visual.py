@@ -196,14 +196,14 @@ def recommend_grasp(learner, image: np.ndarray, camera) -> tuple[tuple[str, ...]
 
 def grasp_trial(task: tuple) -> dict:
     """Run each ``(condition, finger labels, hand yaw)`` on one setup's object (a map_tasks task)."""
-    world_config, setup, obj, conditions, control, timeout, quality = task
+    world_config, setup, obj, conditions, control, timeout, quality, potential = task
     world = world_config.world()
     metric = quality.build(world_config.kernel())
     out = {}
     for name, labels, yaw in conditions:
         begin_trial(world, setup, world_config.kernel())  # the same tactile noise stream for every condition
         world.reset(obj, yaw)
-        run = run_to_convergence(world, labels, control, timeout, world_config.kernel())
+        run = run_to_convergence(world, labels, control, timeout, world_config.kernel(), potential=potential)
         out[name] = {"score": true_score(world, labels, metric), "probes": run.probes,
                      "controller": run.controller, "status": run.status}
     return out
@@ -248,6 +248,22 @@ def check_visual(kernel, schedule, params: VisualParameters) -> None:
                 raise ScheduleError(unknown_name("object family", name, known,
                                                  where=f"{source_of(schedule)}: parameters.{where}[{i}]"))
     check_features(kernel, schedule, params.learner, "parameters.learner")
+    check_grasp_types(kernel, schedule, params.data, "parameters.data")
+
+
+def check_grasp_types(kernel, schedule, data, where: str) -> None:
+    """The robot's basis has one controller per grasp type (of ``data.potential`` if named)."""
+    from controlbasis.errors import ControlBasisError
+
+    basis = kernel.basis(schedule.robot)
+    for grasp_type, labels in GRASP_CONTROLLERS.items():
+        try:
+            basis.with_labels(labels, data.potential)
+        except ControlBasisError as exc:
+            hint = ("" if data.potential is not None else
+                    f"; name the one to use in {where}.potential (one of: "
+                    f"{', '.join(sorted({c.potential for c in basis if c.labels == labels}))})")
+            raise ScheduleError(f"{source_of(schedule)}: {where}.potential: grasp type {grasp_type!r}: {exc}{hint}")
 
 
 def check_features(kernel, schedule, learner: LearnerModel, where: str) -> None:
@@ -311,7 +327,7 @@ def run(context: RunContext) -> dict:
                       ("visual", *visual)]
         if oracle is not None:
             conditions.append(("oracle", tuple(oracle[0]), oracle[1]))
-        tasks.append((world_config, setup, obj, conditions, control, timeout, params.quality))
+        tasks.append((world_config, setup, obj, conditions, control, timeout, params.quality, params.data.potential))
     with progress_bar(len(tasks), "visual grasping", context.progress) as bar:
         results = context.map(grasp_trial, tasks, "grasping", on_result=lambda i, r: bar.update())
     timing["grasping_s"] = time.perf_counter() - started

@@ -65,7 +65,7 @@ from ..grasp.controller import ALGORITHM as CONTROLLER_ALGORITHM
 from ..grasp.controller import ControllerParams
 from .common import QualityModel
 from .progress import progress_bar
-from .trials import WorldConfig, run_to_convergence, trial_rng, true_score
+from .trials import WorldConfig, controller_binding, run_to_convergence, trial_rng, true_score
 
 #: Bump when the labelling procedure changes: old caches then no longer match.
 DATA_VERSION = "controlbasis.visual_data/2"  # /2: three-contact mu0 of one grasp from mu0_single (to 1e-15)
@@ -115,6 +115,11 @@ class DataModel(StrictModel):
                     "(as the paper's Fig. 16 triangle, which its three-fingered controller grasped well) "
                     "or 'irregular'",
     )
+    potential: str | None = Field(
+        default=None,
+        description="the potential whose controllers realise the grasp types (two: T, 1; three: T, 1, 2); "
+                    "None: the one potential of the robot's basis that binds those fingers",
+    )
     candidates: int = Field(default=24, ge=2, description="hand orientations tried per grasp type")
     probe_cost: float = Field(default=0.3, ge=0, description="utility lost per timeout's worth of probes")
     smoothing_deg: float = Field(default=10.0, gt=0)
@@ -138,7 +143,7 @@ class DataSettings:
 
     def describe(self) -> dict[str, Any]:
         # "any" triangles are what every data set was before the option: their key stays.
-        exclude = {"cache_dir"} | ({"triangles"} if self.data.triangles == "any" else set())
+        exclude = {"cache_dir", "potential"} | ({"triangles"} if self.data.triangles == "any" else set())
         data = self.data.model_dump(mode="json", exclude=exclude)
         # The families' order is the cases' order (folds, training passes): a key of its own.
         data["objects"] = [[family, count] for family, count in self.data.objects.items()]
@@ -152,8 +157,22 @@ class DataSettings:
             "control": {k: float(v) for k, v in vars(self.control).items()},
             "controller_algorithm": CONTROLLER_ALGORITHM,
             **self._scoring(),
+            **self._grasping(),
             "timeout_probes": int(self.timeout_probes),
         }
+
+    def _grasping(self) -> dict[str, Any]:
+        # The built-in grasp controllers keep the key data sets had before potentials were
+        # selectable; another potential's control law (and its distribution's version) is part of it.
+        kernel = self.world.kernel()
+        potentials = {p.name: p for p in kernel.potentials}
+        used = {}
+        for grasp_type, labels in GRASP_CONTROLLERS.items():
+            spec = potentials[controller_binding(kernel, self.world.robot, labels, self.data.potential).potential]
+            used[grasp_type] = [spec.name, _code_identity(spec.control_law)]
+        if all(name == "wrench_residual" for name, _ in used.values()) and self.data.potential is None:
+            return {}
+        return {"grasping": used}
 
     def _scoring(self) -> dict[str, Any]:
         # mu0 with only a beta keeps the key data sets had before metrics were selectable.
@@ -165,6 +184,17 @@ class DataSettings:
     def cache_folder(self) -> Path:
         root = self.data.cache_dir or os.environ.get("CONTROLBASIS_CACHE") or "~/.cache/controlbasis/visual"
         return Path(root).expanduser() / f"visual-{self.key()}"
+
+
+def _code_identity(function: Any) -> str:
+    """``module:qualname@version`` of *function* (the version of the distribution that ships
+    its top-level package, ``?`` if none does)."""
+    from importlib.metadata import packages_distributions, version
+
+    module = getattr(function, "__module__", "?")
+    distributions = packages_distributions().get(module.split(".")[0], [])
+    found = version(distributions[0]) if distributions else "?"
+    return f"{module}:{getattr(function, '__qualname__', type(function).__qualname__)}@{found}"
 
 
 def _robot_digest(robot: str) -> str:
@@ -277,7 +307,8 @@ def grasp_candidates(settings: DataSettings, obj, phase: str, index: int) -> dic
         for c, yaw in enumerate(yaws):
             world.reseed(trial_rng(settings.seed, f"{phase}/{grasp_type}/{index}", c))
             world.reset(obj, float(yaw))
-            run = run_to_convergence(world, labels, settings.control, settings.timeout_probes, settings.world.kernel())
+            run = run_to_convergence(world, labels, settings.control, settings.timeout_probes, settings.world.kernel(),
+                                     potential=data.potential)
             scores[t, c] = true_score(world, labels, metric)
             probes[t, c] = run.probes
     best = {

@@ -14,12 +14,13 @@ from .squeeze import BalanceMetric, BalanceParameters, Squeeze, TaxelSensor
 
 @hookimpl
 def cb_resource_types():
-    return [ResourceType("taxel_contact", "sensor", "fingertip taxels with their own noise", build=TaxelSensor)]
+    return [ResourceType("taxel_contact", "sensor", "fingertip taxels with their own noise", build=TaxelSensor,
+                         provides="contact")]  # the built-in wrench residual binds them too
 
 
 @hookimpl
 def cb_potentials():  # squeeze(T,1), squeeze(T,2), squeeze(1,2), squeeze(T,1,2) on a three-fingered hand
-    return [PotentialSpec("normal_balance", "squeeze", "taxel_contact", "finger", min_count=2, control_law=Squeeze,
+    return [PotentialSpec("normal_balance", "squeeze", "contact", "finger", min_count=2, control_law=Squeeze,
                           description="|mean inward normal|^2: two contacts squeeze antiparallel")]
 
 
