@@ -117,3 +117,11 @@ def test_the_docs_the_readme_and_the_schedules_point_to_exist():
     assert "docs/modelling_choices.md" in links and named
     for target in {*links, *named}:
         assert (root / target).is_file(), target
+
+
+def test_the_readme_excerpt_of_the_example_schedule_is_in_it():
+    excerpt = next(b for b in blocks("toml") if "examples/squeeze_plugin/trajectory.toml (excerpt)" in b)
+    schedule = (Path(__file__).parents[2] / "examples" / "squeeze_plugin" / "trajectory.toml").read_text()
+    lines = [line.split("#")[0].strip() for line in excerpt.splitlines()]
+    missing = [line for line in lines if line and line not in schedule]
+    assert not missing
