@@ -19,7 +19,7 @@ from typing import Any
 
 from .contact import ContactReading, ContactWorld, ObjectFamily, ProbeOutcome, ProbeResult, WorldSpec
 from .control import Controller, Status, StepResult
-from .errors import PluginError
+from .errors import ModelError, PluginError
 from .experiment import BenchmarkSpec, ExperimentSpec
 from .haptics import HapticModelFamilySpec, HapticModelSet, HapticTracker
 from .kernel import Kernel
@@ -239,6 +239,18 @@ def check_grasp_metric(metric: Any) -> None:
             raise PluginError(f"metric {name}: a {label} grasp must give worst ({metric.worst}) and score 0")
 
 
+def _refuses_malformed(load: Callable[[Any, str], Any], bad: Any, what: str) -> None:
+    """*load* (a spec's reader) must raise ModelError on each of the *bad* data."""
+    for data in bad:
+        try:
+            load(data, "check")
+        except ModelError:
+            continue
+        except Exception as exc:  # noqa: BLE001 - the contract is ModelError
+            raise PluginError(f"{what}: malformed data must raise ModelError, not {exc!r}") from None
+        raise PluginError(f"{what} accepted malformed data {data!r}")
+
+
 def _synthetic_epochs(seed: int) -> tuple[dict, dict]:
     """Epochs ``[eps, eps_dot]`` of two controllers: noisy geometric convergence at a few
     rates and equilibria, an epoch of one probe and an empty one; tags parallel."""
@@ -270,8 +282,6 @@ def check_haptic_model_family(spec: HapticModelFamilySpec, parameters: Any = Non
     tracker's patterns are frozensets of non-negative ints, the same after ``reset()``
     and from the reloaded set."""
     import json
-
-    from .errors import ModelError
 
     if not isinstance(spec, HapticModelFamilySpec):
         raise PluginError(f"haptic model family {spec!r}: not a HapticModelFamilySpec")
@@ -309,14 +319,8 @@ def check_haptic_model_family(spec: HapticModelFamilySpec, parameters: Any = Non
     loaded = spec.load(json.loads(text), "check")
     if json.dumps(loaded.to_dict(), sort_keys=True) != text:
         raise PluginError(f"haptic model family {name}: load(to_dict()) is not the set it was saved from")
-    for bad in ({"family": name}, {**json.loads(text), "family": 3}):
-        try:
-            spec.load(bad, "check")
-        except ModelError:
-            continue
-        except Exception as exc:  # noqa: BLE001 - the contract is ModelError
-            raise PluginError(f"haptic model family {name}: malformed data must raise ModelError, not {exc!r}") from None
-        raise PluginError(f"haptic model family {name}: load accepted malformed data {bad!r}")
+    _refuses_malformed(spec.load, ({"family": name}, {**json.loads(text), "family": 3}),
+                       f"haptic model family {name}: load")
     for controller in models.controllers:
         trackers = [models.tracker(controller, parameters), loaded.tracker(controller, parameters)]
         if trackers[0] is None:
@@ -350,8 +354,6 @@ def check_learner(spec: LearnerSpec, parameters: Any = None, seed: int = 0, epis
     import json
 
     import numpy as np
-
-    from .errors import ModelError
 
     if not isinstance(spec, LearnerSpec):
         raise PluginError(f"learning algorithm {spec!r}: not a LearnerSpec")
@@ -411,14 +413,7 @@ def check_learner(spec: LearnerSpec, parameters: Any = None, seed: int = 0, epis
             raise PluginError(f"learning algorithm {name}: the restored learner chooses otherwise in {state!r}")
     if not learner.has_state(("start",)):
         raise PluginError(f"learning algorithm {name}: has_state is false for the start state it updated")
-    for bad in (None, {"format": "not a checkpoint"}):
-        try:
-            spec.from_dict(bad, "check")
-        except ModelError:
-            continue
-        except Exception as exc:  # noqa: BLE001 - the contract is ModelError
-            raise PluginError(f"learning algorithm {name}: malformed data must raise ModelError, not {exc!r}") from None
-        raise PluginError(f"learning algorithm {name}: from_dict accepted malformed data {bad!r}")
+    _refuses_malformed(spec.from_dict, (None, {"format": "not a checkpoint"}), f"learning algorithm {name}: from_dict")
 def check_visual_feature_family(family: Any, images: Any = None, seed: int = 0, n_features: int = 4) -> None:
     """Check the :class:`~controlbasis.vision.VisualFeatureFamily` contract on *images* (2-D
     float grey arrays; default: a bright rectangle and a triangle on a dark ground, with

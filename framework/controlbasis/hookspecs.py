@@ -28,7 +28,6 @@ if TYPE_CHECKING:
     from .contact import ObjectFamily, WorldSpec
     from .experiment import BenchmarkSpec, ExperimentSpec
     from .haptics import HapticModelFamilySpec
-    from .kernel import Kernel
     from .learning.spec import LearnerSpec
     from .quality import GraspMetricSpec
     from .resources import PotentialSpec, ResourceType
@@ -199,14 +198,15 @@ def cb_benchmarks() -> list[BenchmarkSpec]:
 
 
 @hookspec
-def cb_configure(kernel: Kernel) -> None:
+def cb_configure(kernel: Any) -> None:
     """Called once when a kernel has registered all its plugins.
 
     Use it for setup that needs the other plugins (checking for a resource type another
     plugin declares, say). Raise a :class:`~controlbasis.errors.ControlBasisError` to
     refuse a configuration.
 
-    :param kernel: the kernel whose plugin manager just finished registering.
+    :param kernel: the :class:`~controlbasis.Kernel` whose plugin manager just finished
+        registering (typed ``Any`` here: the hook specs sit below the kernel, which imports them).
     """
 
 

@@ -139,8 +139,15 @@ def test_score_histograms_have_a_legend_a_title_and_integer_counts(tmp_path, sav
 def test_compound_histograms_name_the_conditions_and_the_trials(tmp_path, saved):
     results = [{"family": "cylinder", "recommended": k != 0,
                 **{c: {"score": 0.1 * k, "probes": k + 1} for c in trajectory.CONDITIONS}} for k in range(8)]
-    context = types.SimpleNamespace(out=tmp_path, parameters=types.SimpleNamespace(
-        haptic=types.SimpleNamespace(quality=QualityModel(beta=0.75))))
+    from controlbasis.kernel import Kernel
+    from controlbasis_plugins.experiments.common import HapticModelsModel
+
+    context = types.SimpleNamespace(
+        out=tmp_path, kernel=Kernel.shared(), schedule=types.SimpleNamespace(robot="salisbury"),
+        parameters=types.SimpleNamespace(
+            haptic=types.SimpleNamespace(quality=QualityModel(beta=0.75), haptic_models=HapticModelsModel()),
+            visual=types.SimpleNamespace(data=types.SimpleNamespace(potential=None),
+                                         learner=types.SimpleNamespace(features=("edgel", "texel")))))
     models = types.SimpleNamespace(counts=dict)
     trajectory.summarise(context, results, ("cylinder",), types.SimpleNamespace(entries=[]), models,
                          {"trial": 8}, [0], {})

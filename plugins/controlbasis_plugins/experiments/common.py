@@ -17,29 +17,40 @@ from ..grasp.controller import ControllerParams
 from .trials import WorldConfig
 
 
-class QualityModel(BaseModel):
+class PluginChoice(BaseModel):
+    """A table that names a plugin's contribution in its one declared field (``metric``,
+    ``family``) beside that contribution's own keys, which its spec's model validates."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+
+    def options(self) -> dict:
+        """The contribution's own keys."""
+        return dict(self.model_extra or {})
+
+    def record(self) -> dict:
+        """The table as a summary records it."""
+        name = next(iter(type(self).model_fields))
+        return {name: getattr(self, name), **self.options()}
+
+
+class QualityModel(PluginChoice):
     """``[parameters.quality]``: the grasp metric that scores every terminal grasp, rewards
     every learner and fills every summary (``metric``, a name some plugin contributes
     through ``cb_grasp_metrics``), and that metric's own keys (``mu0``: ``beta``), which its
     parameter model validates when the schedule is checked."""
 
-    model_config = ConfigDict(extra="allow", frozen=True)
-
     metric: str = "mu0"
-
-    def options(self) -> dict:
-        return dict(self.model_extra or {})
 
     def build(self, kernel: Kernel | None = None, where: str = "parameters.quality"):
         """The metric, built by the plugin that contributes it (this process's kernel by default)."""
         return (kernel or Kernel.shared()).grasp_metric(self.metric, self.options(), where=f"{where}.metric")
 
-    def record(self) -> dict:
-        """The table as a summary records it."""
-        return {"metric": self.metric, **self.options()}
+    def score_label(self) -> str:
+        """What a figure calls the metric's score (``1 - mu0``; another metric: its name)."""
+        return "1 - mu0" if self.metric == "mu0" else f"({self.metric})"
 
 
-class HapticModelsModel(BaseModel):
+class HapticModelsModel(PluginChoice):
     """``[parameters] haptic_models = { family = "NAME", ... }``: the haptic model family
     that turns the model-building epochs into categories and the probes of a running
     controller into its membership pattern (``family``, a name some plugin contributes
@@ -47,12 +58,7 @@ class HapticModelsModel(BaseModel):
     (``linear_dynamics``: ``delta``, ``threshold``, ``floor``, ``hazard``), which its
     parameter model validates when the schedule is checked."""
 
-    model_config = ConfigDict(extra="allow", frozen=True)
-
     family: str = "linear_dynamics"
-
-    def options(self) -> dict:
-        return dict(self.model_extra or {})
 
     def spec(self, kernel: Kernel | None = None, where: str = "parameters.haptic_models"):
         """The family's :class:`~controlbasis.haptics.HapticModelFamilySpec`."""
@@ -62,10 +68,6 @@ class HapticModelsModel(BaseModel):
         """The family's keys, validated by its parameter model (raises ScheduleError)."""
         return (kernel or Kernel.shared()).haptic_model_parameters(self.family, self.options(),
                                                                    where=f"{where}.family")
-
-    def record(self) -> dict:
-        """The table as a summary records it."""
-        return {"family": self.family, **self.options()}
 
 
 #: The former top-level keys of the haptic experiments' parameters -> their key in the

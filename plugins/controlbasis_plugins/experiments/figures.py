@@ -10,8 +10,6 @@ import numpy as np
 
 from controlbasis.artifacts import write_bytes
 
-FAMILY_MARKERS = {"cylinder": "o", "rectangular_prism": "s", "triangular_prism": "^"}
-
 
 def new_figure(width: float = 6.0, height: float = 4.0, ncols: int = 1, nrows: int = 1):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -39,8 +37,9 @@ def no_data(ax, note: str = "no trials") -> None:
     ax.set_yticks([])
 
 
-def score_histograms(path: Path, panels: Mapping[str, Sequence[float]], title: str = "") -> Path:
-    """One histogram of grasp scores (1 - mu0) per panel (the paper's Figs. 9, 10), with
+def score_histograms(path: Path, panels: Mapping[str, Sequence[float]], title: str = "", *,
+                     score: str = "1 - mu0") -> Path:
+    """One histogram of grasp scores (*score*: what the metric's score is) per panel (the paper's Figs. 9, 10), with
     integer trial counts, each panel's n and share above 0.7, a legend for the bars and the
     dashed pass score 0.7, and *title* (what is plotted, over how many trials) above them; a
     panel without scores says "no trials"."""
@@ -48,7 +47,7 @@ def score_histograms(path: Path, panels: Mapping[str, Sequence[float]], title: s
     bins = np.linspace(0.0, 1.0, 11)
     for ax, (label, scores) in zip(axes[0], panels.items()):
         scores = np.asarray(scores, float)
-        ax.set_xlabel("grasp score 1 - mu0 (0 to 1)")
+        ax.set_xlabel(f"grasp score {score} (0 to 1)")
         ax.set_xlim(0, 1)
         if not len(scores):
             ax.set_title(f"{label}\n(n=0)", fontsize=9)
@@ -103,9 +102,9 @@ def phase_portraits(path: Path, runs: Mapping[str, Sequence[Sequence[tuple[float
 
 
 def learning_curves(path: Path, curves: Mapping[str, tuple[Sequence[int], Sequence[float]]], window: int = 10,
-                    title: str | None = None) -> Path:
-    """Moving averages of terminal scores over the training trials (Fig. 8): each curve's
-    mean of its last *window* scores, at its trials; *title* defaults to what is plotted."""
+                    title: str | None = None, *, score: str = "1 - mu0") -> Path:
+    """Moving averages of terminal scores (*score*) over the training trials (Fig. 8): each
+    curve's mean of its last *window* scores, at its trials; *title* defaults to what is plotted."""
     figure, axes = new_figure(6.5, 3.8)
     ax = axes[0][0]
     for label, (trials, scores) in curves.items():
@@ -125,7 +124,7 @@ def learning_curves(path: Path, curves: Mapping[str, tuple[Sequence[int], Sequen
     else:
         no_data(ax)
     n = max((len(scores) for _, scores in curves.values()), default=0)
-    ax.set_title(title or f"Grasp score 1 - mu0 over {n} training trials, moving average of {window}", fontsize=9)
+    ax.set_title(title or f"Grasp score {score} over {n} training trials, moving average of {window}", fontsize=9)
     return save(figure, path)
 
 

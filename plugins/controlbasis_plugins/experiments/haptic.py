@@ -389,7 +389,8 @@ def summarise(context, basis, families, models: HapticModelSet, training: dict, 
     window = params.window
     moving = [float(np.mean(curve[max(0, i + 1 - window): i + 1])) for i in range(len(curve))]
     figures = context.out / "figures"
-    _figures(context.out, families, training, window, results, native, learned, evaluation, per_object)
+    _figures(context.out, families, training, window, results, native, learned, evaluation, per_object,
+             score=context.parameters.quality.score_label())
     _context_graphs(context.out, models, training["transitions"])
     stop_run = context.out / "haptic_stop.json"
     total_probes = models_run["probes"] + training["probes"] + sum(
@@ -398,6 +399,7 @@ def summarise(context, basis, families, models: HapticModelSet, training: dict, 
     ) + (read_json(stop_run)["probes"] if haptic and stop_run.exists() else 0)
     return {
         "quality": params.quality.record(),
+        "haptic_models": params.haptic_models.record(),
         "models": models.counts(),
         "training": {
             "trials": len(curve),
@@ -440,7 +442,7 @@ def _best_singles(names: list[str], families, epochs: dict, results: list[dict],
 
 
 def _figures(out: Path, families, training: dict, window: int, results: list[dict], native: list[dict],
-             learned: list[dict], evaluation: dict, per_object: dict) -> None:
+             learned: list[dict], evaluation: dict, per_object: dict, *, score: str = "1 - mu0") -> None:
     """Figs. 8-10: the learning curve, score histograms and the policies per family."""
     figures, curve = out / "figures", training["curve"]
     curves = {"all": (list(range(len(curve))), curve)}
@@ -449,16 +451,17 @@ def _figures(out: Path, families, training: dict, window: int, results: list[dic
         curves[f] = (idx, [curve[i] for i in idx])
     learning_curves(figures / "learning_curve.png", curves, window,
                     f"Learning the haptic policy: grasp score over {len(curve)} training trials, "
-                    f"moving average of {window}")
+                    f"moving average of {window}", score=score)
     score_histograms(figures / "histogram_native_vs_learned.png",
                      {"native": [x["score"] for x in native], "learned policy": [x["score"] for x in learned]},
-                     f"Grasp scores on the same {len(results)} evaluation setups (Fig. 9)")
+                     f"Grasp scores on the same {len(results)} evaluation setups (Fig. 9)", score=score)
     for f in families:
         rows = [i for i, r in enumerate(results) if r["family"] == f]
         score_histograms(figures / f"histogram_{f}.png",
                          {f"{f}: native": [native[i]["score"] for i in rows],
                           f"{f}: learned": [learned[i]["score"] for i in rows]},
-                         f"Grasp scores on the {len(rows)} {f.replace('_', ' ')} setups of the evaluation (Fig. 10)")
+                         f"Grasp scores on the {len(rows)} {f.replace('_', ' ')} setups of the evaluation (Fig. 10)",
+                         score=score)
     policy_comparison(figures / "policies_per_family.png", {
         label: {"all": _above(evaluation[key]), **{f: _above(per_object[f][key]) for f in families}}
         for label, key in COMPARED_POLICIES.items() if key in evaluation

@@ -147,13 +147,13 @@ def _save_image(path, image: np.ndarray, title: str) -> None:
     save(figure, path)
 
 
-def _save_summary_figure(path, reach_errors_mm, scores, grasp: str) -> None:
+def _save_summary_figure(path, reach_errors_mm, scores, grasp: str, score: str = "1 - mu0") -> None:
     figure, axes = new_figure(9.0, 3.5, ncols=2)
     axes[0, 0].hist(reach_errors_mm, bins=15, color="tab:blue")
     axes[0, 0].set_xlabel("reach error: palm axis to object centre (mm)")
     axes[0, 0].set_ylabel("trials")
     axes[0, 1].hist(scores, bins=np.linspace(0, 1, 21), color="tab:green")
-    axes[0, 1].set_xlabel("grasp score 1 - mu0")
+    axes[0, 1].set_xlabel(f"grasp score {score}")
     figure.suptitle(f"Magilla, {len(scores)} trials: reach error and grasp score ({grasp})", fontsize=10)
     save(figure, path)
 
@@ -219,7 +219,7 @@ def run(context: RunContext) -> dict:
     errors = np.array([r["reach_error_m"] for r in rows])
     scores = [r["score"] for r in rows]
     _save_summary_figure(context.out / "figures" / "reach_and_grasp.png", errors * 1000, scores,
-                         grasp.name if runner is None else "learned policy")
+                         grasp.name if runner is None else "learned policy", params.quality.score_label())
     return {
         "robot": robot.name,
         "reach_controller": reach_name,

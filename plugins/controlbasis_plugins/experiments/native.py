@@ -114,8 +114,9 @@ def summarise(context, results, controllers, families, params, betas) -> dict:
     }
     figures = context.out / "figures"
     score_histograms(figures / "native_histogram.png", {"native (random controller)": chosen()[0]},
-                     f"Native controllers, scored by {_described(params.quality)}")
-    score_histograms(figures / "native_per_controller.png", {n: alone(n)[0] for n in names}, "Each controller alone")
+                     f"Native controllers, scored by {_described(params.quality)}", score=params.quality.score_label())
+    score_histograms(figures / "native_per_controller.png", {n: alone(n)[0] for n in names}, "Each controller alone",
+                     score=params.quality.score_label())
     triangles = [r for r in results if r["family"] == "triangular_prism"][: params.portrait_trials]
     phase_portraits(figures / "phase_portraits_triangle.png",
                     {n: [r["controllers"][n]["observations"] for r in triangles] for n in names},

@@ -137,7 +137,7 @@ def compound_trial(task: tuple) -> dict:
     out["native"] = {"score": true_score(world, runner.labels[native], runner.metric), "probes": run.probes}
     episode = runner.episode(setup, q)
     out["learned"] = {"score": episode.score, "probes": episode.probes}
-    labels, yaw = (("T", "1"), setup.theta_h) if recommended is None else (recommended[0], recommended[1])
+    labels, yaw = (GRASP_CONTROLLERS["two"], setup.theta_h) if recommended is None else recommended[:2]
     begin_trial(world, setup, runner.kernel)
     world.reset(world.object, yaw)
     run = run_to_convergence(world, labels, control, timeout, runner.kernel, potential=potential)
@@ -226,15 +226,20 @@ def summarise(context, results, families, stages, models, training, wrong, timin
                         "frac_over_20_probes": extra["frac_over_20_probes"]}
 
     figures = context.out / "figures"
+    fallback = context.kernel.basis(context.schedule.robot).with_labels(
+        GRASP_CONTROLLERS["two"], context.parameters.visual.data.potential).name
     names = {"native": "native (random controller)", "learned": "blind learned policy",
              "visual": "vision-primed native", "compound": "vision-primed learned policy"}
     score_histograms(
         figures / "compound_histograms.png", {names[c]: [r[c]["score"] for r in results] for c in CONDITIONS},
         f"Compound stage: grasp scores of the same {len(results)} fresh trials under each condition\n"
         f"(vision recommended a grasp in {sum(r['recommended'] for r in results)} of them; without one, "
-        "vision-primed native runs grasp(T,1) and the primed policy runs blind)")
+        f"vision-primed native runs {fallback} and the primed policy runs blind)",
+        score=context.parameters.haptic.quality.score_label())
     return {
         "quality": context.parameters.haptic.quality.record(),
+        "haptic_models": context.parameters.haptic.haptic_models.record(),
+        "features": list(context.parameters.visual.learner.features),
         "stages": stages.entries,
         "models": models.counts(),
         "training": {"trials": training["trial"], "stopped_early": "stopped_at" in training},

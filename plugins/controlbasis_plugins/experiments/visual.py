@@ -319,7 +319,7 @@ def run(context: RunContext) -> dict:
         image = object_image(obj, camera, trial_rng(context.seed, f"{setup.phase}/image", setup.index))
         recommended = recommend_grasp(learner, image, camera)
         recommendations.append(recommended)
-        visual = ("T", "1"), setup.theta_h
+        visual = GRASP_CONTROLLERS["two"], setup.theta_h
         if recommended is not None:
             visual = recommended[0], recommended[1]
         conditions = [("native_two", GRASP_CONTROLLERS["two"], setup.theta_h),
@@ -366,12 +366,14 @@ def summarise(context, data, cv, trained, learner, trial_setups, recommendations
     fig15_orientation_errors(figures / "fig15_orientation_errors.png", cv, test_fams)
     fig13_mixtures(figures / "fig13_mixtures.png", learner, params.figure_features)
     fallbacks = grasping["visual"]["fallbacks"]
-    fig16_grasping(figures / "fig16_scores.png", results, families, "score", conditions, fallbacks)
+    fig16_grasping(figures / "fig16_scores.png", results, families, "score", conditions, fallbacks,
+                   score=context.parameters.quality.score_label())
     fig16_grasping(figures / "fig16_probes.png", results, families, "probes", conditions, fallbacks)
 
     labels = data.labels
     return {
         "quality": params.quality.record(),
+        "features": list(params.learner.features),
         "data": {
             "n_objects": len(labels),
             "per_family": {f: sum(lab["family"] == f for lab in labels) for f in dict.fromkeys(data.families())},
@@ -567,7 +569,8 @@ def fig13_mixtures(path: Path, learner, per_type: int) -> Path:
 
 
 def fig16_grasping(path: Path, results: list[dict], families: list[str], field: str,
-                   conditions: Sequence[str] = CONDITIONS, fallbacks: int | None = None) -> Path:
+                   conditions: Sequence[str] = CONDITIONS, fallbacks: int | None = None, *,
+                   score: str = "1 - mu0") -> Path:
     """Histograms of scores or probe counts: rows are families, columns the *conditions*
     (the paper's Fig. 16); the dashed line is the pass score 0.7 or 20 probes (a long trial).
     *fallbacks*, if given, is how many vision-recommended grasps had no recommendation."""
@@ -585,7 +588,7 @@ def fig16_grasping(path: Path, results: list[dict], families: list[str], field: 
         for col, name in enumerate(conditions):
             ax = axes[row][col]
             values = np.array([r[name][field] for r, f in zip(results, families) if f == family], float)
-            ax.set_xlabel("grasp score 1 - mu0 (0 to 1)" if field == "score" else "probes to the end of the trial",
+            ax.set_xlabel(f"grasp score {score} (0 to 1)" if field == "score" else "probes to the end of the trial",
                           fontsize=8)
             ax.set_xlim(bins[0], bins[-1])
             head = f"{CONDITION_NAMES.get(name, name)}\n{_readable(family)} (n={len(values)})"

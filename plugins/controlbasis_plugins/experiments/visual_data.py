@@ -43,6 +43,7 @@ its own description (keys, shapes, values) raises :class:`~controlbasis.errors.M
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -165,14 +166,12 @@ class DataSettings:
         # The built-in grasp controllers keep the key data sets had before potentials were
         # selectable; another potential's control law (and its distribution's version) is part of it.
         kernel = self.world.kernel()
-        potentials = {p.name: p for p in kernel.potentials}
-        used = {}
-        for grasp_type, labels in GRASP_CONTROLLERS.items():
-            spec = potentials[controller_binding(kernel, self.world.robot, labels, self.data.potential).potential]
-            used[grasp_type] = [spec.name, _code_identity(spec.control_law)]
-        if all(name == "wrench_residual" for name, _ in used.values()) and self.data.potential is None:
+        used = {grasp_type: controller_binding(kernel, self.world.robot, labels, self.data.potential).potential
+                for grasp_type, labels in GRASP_CONTROLLERS.items()}
+        if self.data.potential is None and set(used.values()) == {"wrench_residual"}:
             return {}
-        return {"grasping": used}
+        laws = {p.name: p.control_law for p in kernel.potentials}
+        return {"grasping": {g: [name, _code_identity(laws[name])] for g, name in used.items()}}
 
     def _scoring(self) -> dict[str, Any]:
         # mu0 with only a beta keeps the key data sets had before metrics were selectable.
@@ -186,6 +185,7 @@ class DataSettings:
         return Path(root).expanduser() / f"visual-{self.key()}"
 
 
+@functools.lru_cache(maxsize=None)
 def _code_identity(function: Any) -> str:
     """``module:qualname@version`` of *function* (the version of the distribution that ships
     its top-level package, ``?`` if none does)."""
