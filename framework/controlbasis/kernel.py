@@ -35,7 +35,7 @@ from .learning.spec import Learner, LearnerSpec
 from .plugins import PluginManager, create_plugin_manager
 from .quality import GraspMetric, GraspMetricSpec
 from .resources import ControlBasis, ControllerSpec, PotentialSpec, ResourceType, compose_basis
-from .robot import Robot, load_robot
+from .robot import Robot, is_robot_path, load_robot
 from .schedule import Schedule, check_against, source_of
 from .supervision import RESET, Synthesis, learn_event, release_event, synthesise
 from .validation import validate
@@ -336,7 +336,8 @@ class Kernel:
             robot = self.robot(schedule.robot)
         except RobotError as exc:
             beside = Path(source_of(schedule)).parent / schedule.robot / "robot.toml"
-            hint = f" (one is beside the schedule: robot = './{schedule.robot}')" if beside.is_file() else ""
+            named = not is_robot_path(schedule.robot)  # a name under robots/; a path needs no hint
+            hint = f" (one is beside the schedule: robot = './{schedule.robot}')" if named and beside.is_file() else ""
             raise ScheduleError(f"{source_of(schedule)}: robot: {exc}{hint}") from None
         basis = self.basis(robot)
         spec = self._experiment(schedule)

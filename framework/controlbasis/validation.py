@@ -54,13 +54,14 @@ class StrictModel(pydantic.BaseModel):
       true or false"), ``2.5`` is not an integer ("expected an integer"); an integer may
       stand for a float. A field that declares pydantic's own ``Strict()`` keeps pydantic's
       check and message ("Input should be a valid integer").
+    * A number is finite: ``inf`` and ``nan`` are refused ("Input should be a finite number").
 
     The types are checked for the table as a whole, before its fields (a field validator
     cannot sit on a union's tag): the first field in order that breaks them is the error,
     and a table with an unknown key is left to report that key first.
     """
 
-    model_config = pydantic.ConfigDict(extra="forbid", frozen=True)
+    model_config = pydantic.ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     @pydantic.model_validator(mode="before")
     @classmethod

@@ -113,6 +113,13 @@ class ControlModel(StrictModel):
     length_scale: float = Field(default=ControllerParams.length_scale, gt=0)
     planar: bool = ControllerParams.planar  # probes stay in the grasp plane (see ControllerParams)
 
+    @model_validator(mode="after")
+    def _steps_ordered(self):
+        if not self.min_step <= self.initial_step <= self.max_step:
+            raise ValueError(f"steps must satisfy min_step <= initial_step <= max_step, got {self.min_step} <= "
+                             f"{self.initial_step} <= {self.max_step} (metres)")
+        return self
+
     def params(self) -> ControllerParams:
         return ControllerParams(**self.model_dump())
 
@@ -142,6 +149,16 @@ def check_simulated_hand(kernel, schedule, parameters) -> None:
                        where=f"{source_of(schedule)}: learning.algorithm")
 
 
+def require_model_epochs(schedule) -> None:
+    """An experiment that fits haptic models needs at least one epoch per controller and family."""
+    from controlbasis.errors import ScheduleError
+    from controlbasis.schedule import source_of
+
+    if schedule.trials.model_epochs < 1:
+        raise ScheduleError(f"{source_of(schedule)}: trials.model_epochs: 0 epochs give the haptic models no "
+                            "data; at least 1 per controller and object family")
+
+
 def qualities(model, where: str = "parameters"):
     """Every ``quality`` table in a parameter model (the trajectory's haptic and visual
     tables hold one each), with its key path."""
@@ -160,8 +177,9 @@ def tables_of(model, kind: type[BaseModel], where: str = "parameters"):
 class WorldModel(StrictModel):
     """The schedule's ``[world]`` table: tactile noise (m, rad)."""
 
-    position_noise: float = Field(default=0.0005, ge=0)
-    normal_noise: float = Field(default=0.02, ge=0)
+    position_noise: float = Field(default=0.0005, ge=0, le=0.01,
+                                  description="m per axis; at most 1 cm, a third of the smallest object")
+    normal_noise: float = Field(default=0.02, ge=0, le=1.0, description="rad per tangential axis; at most 1")
 
     def config(self, robot: str, plugins: tuple[str, ...] = ()) -> WorldConfig:
         return WorldConfig(robot, self.position_noise, self.normal_noise, tuple(plugins))

@@ -35,7 +35,8 @@ from controlbasis.runs import RunContext
 from controlbasis.schedule import source_of
 
 from ..haptic.context_graph import ContextGraph
-from .common import ControlModel, HapticModelsModel, ScoredBy, check_simulated_hand, refuse_moved_haptic_keys, stats
+from .common import (ControlModel, HapticModelsModel, ScoredBy, check_simulated_hand, refuse_moved_haptic_keys,
+                     require_model_epochs, stats)
 from .figures import learning_curves, policy_comparison, score_histograms
 from .policy import HapticPolicyRunner, stop_states_of
 from .progress import progress_bar
@@ -77,6 +78,7 @@ class HapticParameters(ScoredBy):
 def check_haptic(kernel, schedule, parameters: HapticParameters) -> None:
     """``ExperimentSpec.check``: a simulated hand, and a fixed order of its controllers."""
     check_simulated_hand(kernel, schedule, parameters)
+    require_model_epochs(schedule)
     names = [c.name for c in kernel.basis(schedule.robot)]
     where = f"{source_of(schedule)}: parameters.fixed_order"
     if not parameters.fixed_order:

@@ -9,6 +9,7 @@ for each load-sharing floor).
 
 from __future__ import annotations
 
+from typing import Annotated
 
 from pydantic import Field
 
@@ -24,7 +25,7 @@ class NativeParameters(ScoredBy):
     """``[parameters]`` of ``experiment = "native"``. ``beta_study``: the terminal grasps
     are also scored with ``mu0`` at each of these load-sharing floors."""
 
-    beta_study: tuple[float, ...] = (0.0, 0.5, 0.75)
+    beta_study: tuple[Annotated[float, Field(ge=0, le=1)], ...] = (0.0, 0.5, 0.75)
     control: ControlModel = ControlModel()
     portrait_trials: int = Field(default=4, ge=0)
 

@@ -37,7 +37,7 @@ from controlbasis.errors import SupervisorError
 from controlbasis.runs import RunContext
 from controlbasis.validation import StrictModel
 
-from .common import check_simulated_hand, stats
+from .common import check_simulated_hand, require_model_epochs, stats
 from .figures import score_histograms
 from .haptic import HapticParameters, _load_learner, _models_cached, _runner, build_phase, train_phase
 from .progress import progress_bar
@@ -63,6 +63,7 @@ class TrajectoryParameters(StrictModel):
 def check_trajectory(kernel, schedule, params: TrajectoryParameters) -> None:
     """``ExperimentSpec.check``: a simulated hand, and feature families the plugins know."""
     check_simulated_hand(kernel, schedule, params)
+    require_model_epochs(schedule)
     check_features(kernel, schedule, params.visual.learner, "parameters.visual.learner")
     check_grasp_types(kernel, schedule, params.visual.data, "parameters.visual.data")
 

@@ -16,7 +16,7 @@ from .mu0 import DEFAULT_BETA, grasp_score, mu0
 class Mu0Parameters(BaseModel):
     """``[parameters.quality]`` keys of ``metric = "mu0"``."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)  # "0.75" is not 0.75
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)  # "0.75" is not 0.75
 
     beta: float = Field(default=DEFAULT_BETA, ge=0, le=1, allow_inf_nan=False)
 

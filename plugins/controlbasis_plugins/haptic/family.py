@@ -21,7 +21,7 @@ class LinearDynamicsParameters(BaseModel):
     the smallest posterior a model keeps after an update (below ``threshold``); ``hazard``:
     the chance per probe that the trajectory moves to another model (0: none)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)  # "0.5" is not 0.5
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)  # "0.5" is not 0.5
 
     delta: float = Field(default=0.5, gt=0, allow_inf_nan=False, description="model redundancy threshold (normalised)")
     threshold: float = Field(default=0.15, gt=0, le=1, description="posterior of a member of the pattern")
