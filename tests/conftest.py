@@ -25,3 +25,10 @@ def toy_kernel():
 @pytest.fixture
 def robots_data() -> Path:
     return KERNEL_DATA / "robots"
+
+
+@pytest.fixture(autouse=True)
+def _schedule_plugins_allowed(monkeypatch):
+    """The suite's schedules are ours: their plugins = [...] may load (the command line asks
+    for --allow-schedule-plugins; tests/kernel/test_kernel_file_plugins.py tests the refusal)."""
+    monkeypatch.setenv("CONTROLBASIS_ALLOW_SCHEDULE_PLUGINS", "1")

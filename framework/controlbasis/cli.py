@@ -98,7 +98,11 @@ def _load(text: str, settings: Sequence[str] = ()):
     from .kernel import Kernel
     from .schedule import load_schedule
 
+    from .plugins import refuse_file_plugins
+    from .schedule import source_of
+
     schedule = with_settings(load_schedule(text), settings)
+    refuse_file_plugins(schedule.plugins, source_of(schedule))
     return Kernel.for_schedule(schedule), schedule
 
 
@@ -298,6 +302,9 @@ def build_parser(plugins: Sequence | None = ()) -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="count", default=0,
                         help="show log messages on stderr: INFO with -v, DEBUG with -vv (default: WARNING); "
                              "before COMMAND")
+    parser.add_argument("--allow-schedule-plugins", action="store_true",
+                        help="import the modules a schedule names in plugins = [...]: this runs code from the "
+                             "schedule's author (before COMMAND)")
     parser.add_argument("-p", "--plugin", action="append", default=[], metavar="MODULE",
                         help="also load this importable plugin module (repeatable; before COMMAND)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -380,7 +387,7 @@ def _leading_plugins(argv: Sequence[str]) -> list[str]:
         elif token.startswith("--plugin="):
             names.append(token.partition("=")[2])
             i += 1
-        elif token == "--verbose" or re.fullmatch(r"-v+", token):
+        elif token in ("--verbose", "--allow-schedule-plugins") or re.fullmatch(r"-v+", token):
             i += 1
         elif combined := re.fullmatch(r"-v+p=?(.*)", token):  # -vp MODULE, -vpMODULE
             if combined.group(1):
@@ -453,11 +460,11 @@ def _logging_to_stderr(verbosity: int):
 
 
 def main(argv: Sequence[str] | None = None, plugins: Sequence = ()) -> int:
-    from .plugins import PLUGINS_ENV, env_plugins
+    from .plugins import ALLOW_FILE_PLUGINS_ENV, PLUGINS_ENV, env_plugins
 
     args = None
     argv = list(sys.argv[1:] if argv is None else argv)
-    before = os.environ.get(PLUGINS_ENV)
+    before = {name: os.environ.get(name) for name in (PLUGINS_ENV, ALLOW_FILE_PLUGINS_ENV)}
     try:
         if names := _leading_plugins(argv):
             os.environ[PLUGINS_ENV] = ",".join(env_plugins() + names)
@@ -469,6 +476,8 @@ def main(argv: Sequence[str] | None = None, plugins: Sequence = ()) -> int:
             if any(t == "--verbose" or re.fullmatch(r"-v+", t) for t in unknown):
                 parser.error("-v goes before the command: controlbasis -v COMMAND ...")
             parser.error(f"unrecognized arguments: {' '.join(unknown)}")
+        if args.allow_schedule_plugins:
+            os.environ[ALLOW_FILE_PLUGINS_ENV] = "1"  # worker processes inherit it
         with _sigterm_unwinds(), _logging_to_stderr(args.verbose):
             log.debug("controlbasis %s: %s (plugins from the environment: %s)", installed_version(),
                       " ".join(argv), os.environ.get(PLUGINS_ENV) or "none")
@@ -485,10 +494,11 @@ def main(argv: Sequence[str] | None = None, plugins: Sequence = ()) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     finally:
-        if before is None:
-            os.environ.pop(PLUGINS_ENV, None)
-        else:
-            os.environ[PLUGINS_ENV] = before
+        for name, value in before.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -15,7 +15,7 @@ import importlib
 import importlib.metadata
 import inspect
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from types import ModuleType
 from typing import Any
 
@@ -121,6 +121,33 @@ class PluginManager(pluggy.PluginManager):
             self.register(plugin, ep.name)
             loaded.append(ep.name)
         return loaded
+
+
+ALLOW_FILE_PLUGINS_ENV = "CONTROLBASIS_ALLOW_SCHEDULE_PLUGINS"
+"""Set to 1 (the command line's ``--allow-schedule-plugins``): the command line imports the
+modules a schedule (or a sweep's record) names in ``plugins = [...]``, which runs code from
+the schedule's author."""
+
+
+def untrusted_modules(modules: Sequence[str]) -> list[str]:
+    """Those of *modules* (named by a file: a schedule's ``plugins``) that the user has not
+    loaded themselves, with ``-p``/``CONTROLBASIS_PLUGINS`` or an installed entry point."""
+    trusted = set(env_plugins())
+    if not os.environ.get(DISABLE_AUTOLOAD_ENV):
+        trusted |= {ep.module for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)}
+    return [m for m in modules if m not in trusted]
+
+
+def refuse_file_plugins(modules: Sequence[str], where: str) -> None:
+    """Raise PluginError, naming the modules and importing none, if *modules* (named in the
+    file *where*) hold any the user has not loaded, unless ``CONTROLBASIS_ALLOW_SCHEDULE_PLUGINS``
+    is 1. What the command line checks before it imports a file's plugins."""
+    named = untrusted_modules(modules)
+    if named and os.environ.get(ALLOW_FILE_PLUGINS_ENV) != "1":
+        raise PluginError(f"{where}: plugins: would import {', '.join(map(repr, named))}, code from the file's "
+                          "author; run `controlbasis --allow-schedule-plugins ...` (or set "
+                          f"{ALLOW_FILE_PLUGINS_ENV}=1), or load the modules yourself with -p MODULE",
+                          module=named[0])
 
 
 def env_plugins() -> list[str]:

@@ -71,6 +71,7 @@ def test_the_readme_plugin_section_runs_as_written(tmp_path):
     (tmp_path / "suction.toml").write_text(next(b for b in blocks("toml") if "# suction.toml" in b))
     env = dict(os.environ, PYTHONPATH=str(tmp_path))
     env.pop("CONTROLBASIS_PLUGINS", None)
+    env.pop("CONTROLBASIS_ALLOW_SCHEDULE_PLUGINS", None)  # as a user's shell: the README says the flag
 
     def cli(*args):
         code = "import sys; from controlbasis.cli import main; sys.exit(main(sys.argv[1:]))"
@@ -81,7 +82,7 @@ def test_the_readme_plugin_section_runs_as_written(tmp_path):
 
     basis = cli("-p", "suction_plugin", "basis", "./cuphand")
     assert "seal(C1)" in basis and "seal(C2)" in basis and "converged:seal(C2) (u)" in basis
-    assert "robot 'cuphand', 2 controllers" in cli("check", "suction.toml")
+    assert "robot 'cuphand', 2 controllers" in cli("--allow-schedule-plugins", "check", "suction.toml")
     assert "suction_plugin: Suction: a vacuum cup at the palm" in cli("-p", "suction_plugin", "plugins")
 
 

@@ -33,6 +33,7 @@ from typing import Any
 
 from ..artifacts import read_json, write_bytes, write_json
 from ..errors import ControlBasisError
+from ..plugins import refuse_file_plugins
 from .sweep import MANIFEST, flatten, parse_seeds
 
 COMPARE_FORMAT = "controlbasis.compare/1"
@@ -187,6 +188,7 @@ def headline_patterns(runs: Mapping[str, Mapping[int, Mapping[str, Any]]],
         raise ControlBasisError("a summary names no experiment: name the figures to compare with --metric")
     plugins = dict.fromkeys(plugin for folder in folders if (Path(folder) / MANIFEST).is_file()
                             for plugin in _recorded_schedule(Path(folder) / MANIFEST).get("plugins") or ())
+    refuse_file_plugins(tuple(plugins), " and ".join(str(Path(f) / MANIFEST) for f in folders))
     kernel = Kernel(tuple(plugins))
     patterns = []
     for experiment in dict.fromkeys(experiments):

@@ -28,6 +28,7 @@ from typing import Any
 from ..artifacts import output_dir, read_json, write_bytes, write_json
 from ..errors import ControlBasisError, ModelError
 from ..experiment import Headline
+from ..plugins import refuse_file_plugins
 from ..schedule import Schedule, source_of
 from .executors import ExecutorConfig, add_executor_arguments, executor_from_args, map_tasks
 from .folder import out_argument
@@ -338,6 +339,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     seeds = parse_seeds(args.seeds)
     schedule = load_schedule(args.schedule)
+    refuse_file_plugins(schedule.plugins, source_of(schedule))
     path = run_sweep(schedule, seeds, Path(args.out), executor_from_args(args), progress=not args.quiet)
     figures = getattr(schedule_headline(schedule), "figures", ())
     for line in headline(read_json(path), figures[0] if figures else None):
