@@ -12,6 +12,7 @@ import json
 import math
 import os
 import tempfile
+import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -86,11 +87,13 @@ def write_json(path: str | os.PathLike, data: Any) -> None:
 
 
 def read_json(path: str | os.PathLike) -> Any:
-    """Read a JSON file; a missing or unparsable file raises :class:`ModelError`."""
+    """Read a JSON file; a missing, unparsable or too deeply nested file raises :class:`ModelError`."""
     try:
         return json.loads(Path(path).read_text())
     except (OSError, ValueError) as exc:
         raise ModelError(f"{path}: cannot read JSON: {exc}") from None
+    except RecursionError:
+        raise ModelError(f"{path}: cannot read JSON: nested too deeply") from None
 
 
 def write_npz(path: str | os.PathLike, **arrays: np.ndarray) -> None:
@@ -110,5 +113,5 @@ def read_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
     try:
         with np.load(Path(path), allow_pickle=False) as data:
             return {k: data[k] for k in data.files}
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise ModelError(f"{path}: cannot read NPZ: {exc}") from None

@@ -305,12 +305,15 @@ def _saved_results(folder: Path, expected: dict) -> dict[int, Any]:
     saved = {}
     for path in folder.glob("*.json"):
         if path.stem.isdigit():
+            if int(path.stem) >= expected["tasks"]:
+                raise ModelError(f"{path}: task {int(path.stem)} of {expected['tasks']} tasks (0 to "
+                                 f"{expected['tasks'] - 1}): not a result of this run; run without resuming")
             arrays_path = path.with_suffix(".npz")
             arrays = read_npz(arrays_path) if arrays_path.exists() else {}
             try:
                 saved[int(path.stem)] = _decode(path.read_text(), arrays)
-            except (ValueError, KeyError, TypeError) as exc:
-                raise ModelError(f"{path}: not a saved task result: {exc}") from None
+            except (ValueError, KeyError, TypeError, AttributeError, RecursionError) as exc:
+                raise ModelError(f"{path}: not a saved task result: {exc!r}") from None
     return saved
 
 

@@ -40,6 +40,7 @@ from .common import (ControlModel, HapticModelsModel, ScoredBy, check_simulated_
 from .figures import learning_curves, policy_comparison, score_histograms
 from .policy import HapticPolicyRunner, stop_states_of
 from .progress import progress_bar
+from .records import Checkpoint, ModelsRun, StopStates, read_record, refuse
 from .trials import WorldConfig, begin_trial, run_to_convergence, setups, stage_controllers, trial_rng, true_score
 
 CHECKPOINT_FORMAT = "controlbasis.haptic.checkpoint/1"
@@ -134,13 +135,17 @@ def build_phase(context: RunContext, controllers, families, world_config, params
     Writes ``models.json`` (the set's ``to_dict()``) and ``models_run.json`` (the epochs'
     probes, scores and observations). *controllers*: those the models stage explores."""
     path, run_path = context.out / "models.json", context.out / "models_run.json"
-    if context.resumable(path) and context.resumable(run_path) and "epochs" in read_json(run_path):
+    schedule = context.schedule
+    if context.resumable(path) and context.resumable(run_path):
+        epochs = len(read_record(run_path, ModelsRun).epochs)
+        expected = len(controllers) * len(families) * schedule.trials.model_epochs
+        if epochs != expected:
+            raise refuse(run_path, f"holds {epochs} model epochs, this run makes {expected}")
         models = context.kernel.load_haptic_models(path)
         if models.family != params.haptic_models.family:
             raise ModelError(f"{path}: models of family {models.family!r}, but the schedule's haptic_models "
                              f"family is {params.haptic_models.family!r}")
         return models
-    schedule = context.schedule
     tasks, keys, replay_order = [], [], []
     for ci, c in enumerate(controllers):
         for fi, family in enumerate(families):
@@ -201,14 +206,16 @@ def train_phase(context: RunContext, runner: HapticPolicyRunner, families, on_tr
     resumed = False
     if context.resumable(path):
         resumed = True
-        saved = read_json(path)
-        if saved.get("format") != CHECKPOINT_FORMAT:
-            raise ModelError(f"{path}: not a haptic training checkpoint")
-        learner = _load_learner(schedule, saved["learner"], f"{path}: learner", context.kernel)
-        state = saved["state"]
+        saved = read_record(path, Checkpoint)
+        if saved.format != CHECKPOINT_FORMAT:
+            raise refuse(path, "format: not a haptic training checkpoint")
+        if saved.state.trial > n:
+            raise refuse(path, f"state.trial: {saved.state.trial} training trials, this run makes {n}")
+        learner = _load_learner(schedule, saved.learner, f"{path}: learner", context.kernel)
+        state = saved.state.model_dump(exclude_none=True)
     elif params.replay_model_epochs:
-        for epoch in read_json(context.out / "models_run.json")["epochs"]:
-            runner.replay(learner, epoch["controller"], epoch["observations"], epoch["status"], epoch["score"])
+        for epoch in read_record(context.out / "models_run.json", ModelsRun).epochs:
+            runner.replay(learner, epoch.controller, epoch.observations, epoch.status, epoch.score)
     if resumed and "stopped_at" in state:
         n = state["trial"]  # the stage had already ended
     trial_setups = setups(context.seed, "train", n, families)
@@ -260,7 +267,7 @@ def haptic_stop_phase(context: RunContext, world_config, families) -> frozenset[
         return None
     path = context.out / "haptic_stop.json"
     if context.resumable(path):
-        return frozenset(read_json(path)["stop_states"])
+        return frozenset(read_record(path, StopStates).stop_states)
     models_path = str((context.out / "models.json").resolve())
     tasks = [(schedule, world_config, models_path, params, s, params.fixed_order)
              for s in setups(context.seed, "train", n, families)]
@@ -365,13 +372,13 @@ def summarise(context, basis, families, models: HapticModelSet, training: dict, 
         picked = [row for row, r in zip(rows, results) if family in (None, r["family"])]
         return stats([x["score"] for x in picked], [x["probes"] for x in picked])
 
-    models_run = read_json(context.out / "models_run.json")
+    models_run = read_record(context.out / "models_run.json", ModelsRun)
     learned = [r["learned"] for r in results]
     fixed = [r["fixed_order"] for r in results]
     evaluation = {
         "native": table(native),
         "learned": table(learned),
-        **_best_singles(names, families, models_run["scores"], results, table),
+        **_best_singles(names, families, models_run.scores, results, table),
         "fixed_order": {"order": list(params.fixed_order), **table(fixed)},
         "per_controller": {n: table([r["alone"][n] for r in results]) for n in names},
     }
@@ -395,10 +402,10 @@ def summarise(context, basis, families, models: HapticModelSet, training: dict, 
              score=context.parameters.quality.score_label())
     _context_graphs(context.out, models, training["transitions"])
     stop_run = context.out / "haptic_stop.json"
-    total_probes = models_run["probes"] + training["probes"] + sum(
+    total_probes = models_run.probes + training["probes"] + sum(
         sum(a["probes"] for a in r["alone"].values()) + r["learned"]["probes"] + r["fixed_order"]["probes"]
         + r.get("fixed_order_haptic", {}).get("probes", 0) for r in results
-    ) + (read_json(stop_run)["probes"] if haptic and stop_run.exists() else 0)
+    ) + (read_record(stop_run, StopStates).probes if haptic and stop_run.exists() else 0)
     return {
         "quality": params.quality.record(),
         "haptic_models": params.haptic_models.record(),

@@ -1,0 +1,90 @@
+"""The haptic experiments' saved files as validated data: what a resumed run reads back.
+
+A file a run wrote and reads again on ``--resume`` (``checkpoint.json``, ``models_run.json``,
+``haptic_stop.json``) is parsed by its model here; a malformed, truncated or edited file is
+one :class:`~controlbasis.errors.ModelError` naming the file and the key, never a traceback,
+and the run can be started afresh without ``--resume``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, TypeVar
+
+from pydantic import Field, model_validator
+
+from controlbasis.artifacts import read_json
+from controlbasis.errors import ModelError
+from controlbasis.validation import StrictModel, validate
+
+Record = TypeVar("Record", bound=StrictModel)
+
+AFRESH = "; run without --resume to start afresh"
+
+
+class TrainingState(StrictModel):
+    """``checkpoint.json``'s ``state``: the training trials done so far."""
+
+    trial: int = Field(ge=0)
+    curve: list[float]
+    families: list[str]
+    probes: int = Field(ge=0)
+    transitions: dict[str, list[list[list[int]]]]
+    stopped_at: int | None = Field(default=None, ge=0)
+
+    @model_validator(mode="after")
+    def _one_entry_per_trial(self):
+        if not len(self.curve) == len(self.families) == self.trial:
+            raise ValueError(f"{self.trial} trials, but {len(self.curve)} scores and {len(self.families)} families")
+        if self.stopped_at is not None and self.stopped_at != self.trial:
+            raise ValueError(f"stopped_at {self.stopped_at} is not the trial count {self.trial}")
+        return self
+
+
+class Checkpoint(StrictModel):
+    """``checkpoint.json``: the learner (its algorithm's ``to_dict()``) and the training state."""
+
+    format: str
+    algorithm: str | None = None
+    learner: Any
+    state: TrainingState
+
+
+class Epoch(StrictModel):
+    """One model-building epoch of ``models_run.json``."""
+
+    controller: str
+    family: str
+    status: str
+    score: float = Field(ge=0, le=1)
+    observations: list[list[float]]
+
+
+class ModelsRun(StrictModel):
+    """``models_run.json``: the model-building epochs, their probes and scores."""
+
+    probes: int = Field(ge=0)
+    scores: dict[str, dict[str, list[float]]]
+    epochs: list[Epoch]
+
+
+class StopStates(StrictModel):
+    """``haptic_stop.json``: the hindsight stop states of the fixed order on haptic states."""
+
+    trials: int = Field(ge=0)
+    order: list[str]
+    stop_states: list[str]
+    probes: int = Field(ge=0)
+
+
+def read_record(path: Path, model: type[Record]) -> Record:
+    """*path* parsed by *model*; ModelError naming the file (and key) if it is not one."""
+    try:
+        return validate(model, read_json(path), f"{path}", ModelError)
+    except ModelError as exc:
+        raise ModelError(f"{exc}{AFRESH}") from None
+
+
+def refuse(path: Path, why: str) -> ModelError:
+    """The error of a saved file that parses but does not belong to this run."""
+    return ModelError(f"{path}: {why}{AFRESH}")
