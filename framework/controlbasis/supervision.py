@@ -283,6 +283,9 @@ def synthesise(schedule: Schedule, basis: ControlBasis) -> Synthesis:
     """
     learners = sorted({n for s in schedule.stages for n in s.learners})
     unlocked = unlocked_controllers(schedule, basis)
+    if not any(unlocked):  # before the plant: without controllers the rules' specifications have no events
+        raise ScheduleError(f"{source_of(schedule)}: stages: no stage unlocks a controller (every stage has "
+                            "controllers = [])")
     anywhere = {n for names in unlocked for n in names}
     # The plant's controllers: those some stage unlocks (the others never start).
     active = ControlBasis(robot=basis.robot, controllers=tuple(c for c in basis if c.name in anywhere))
@@ -368,8 +371,6 @@ def _refuse_dead_controllers(
     supervisor never lets start, and a stage in which none of the controllers it unlocks
     can start are rule errors. (A stage may unlock none, e.g. to learn, if another does.)"""
     where = source_of(schedule)
-    if not any(unlocked):
-        raise ScheduleError(f"{where}: stages: no stage unlocks a controller (every stage has controllers = [])")
     allowed = started_per_stage(schedule, supervisor)
     started = set().union(*allowed)
     for i, (stage, names) in enumerate(zip(schedule.stages, unlocked)):

@@ -58,3 +58,30 @@ def test_a_robot_error_of_a_path_robot_gives_no_beside_hint(tmp_path):
     message = str(error.value)
     assert "hand/robot.toml: sensors[0].type: unknown sensor type 'contactt' (did you mean 'contact'?)" in message
     assert "beside the schedule" not in message
+
+
+def test_a_schedule_whose_stages_unlock_no_controller_says_so_despite_rules(tmp_path):
+    """With a rule, the plant without controllers used to fail in synthesis: "specification
+    'stage gating||at most 1 running' uses events the plant 'stages' does not have"."""
+    text = (SCHEDULES / "native.toml").read_text().replace('controllers = ["grasp(*)"]', "controllers = []", 1)
+    assert "[[rules]]" in text
+    (tmp_path / "native.toml").write_text(text)
+    schedule = load_schedule(tmp_path / "native.toml")
+    with pytest.raises(ScheduleError, match=r"native.toml: stages: no stage unlocks a controller"):
+        Kernel.for_schedule(schedule).check(schedule)
+
+
+@pytest.mark.parametrize("points, message", [
+    ('[[true, 0, 0], [-0.03, 0, 0]]', "'points' must be k x 3 arrays of numbers"),
+    ("[" * 990 + "]" * 990, "cannot read JSON: nested too deeply"),
+    ("[" * 50_000 + "]" * 50_000, "cannot read JSON: nested too deeply"),
+])
+def test_mu0_input_of_booleans_or_deep_nesting_is_refused(tmp_path, points, message):
+    import subprocess
+    import sys
+
+    path = tmp_path / "contacts.json"
+    path.write_text(f'{{"points": {points}, "normals": [[-1, 0, 0], [1, 0, 0]]}}')
+    result = subprocess.run([sys.executable, "-m", "controlbasis", "mu0", str(path)], capture_output=True, text=True)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert message in result.stderr

@@ -57,6 +57,18 @@ def _cmd_mu0(args) -> int:
     data = read_json(args.file)
     if not isinstance(data, dict) or "points" not in data or "normals" not in data:
         raise GraspError(f"{args.file}: expected an object with keys 'points' and 'normals'")
+    def numbers_only(value) -> bool:  # JSON true/false would read as 1 and 0
+        if isinstance(value, list):
+            return all(numbers_only(v) for v in value)
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+    for key in ("points", "normals"):
+        try:
+            numeric = numbers_only(data[key])
+        except RecursionError:
+            numeric = False
+        if not numeric:
+            raise GraspError(f"{args.file}: {key!r} must be k x 3 arrays of numbers (found a value that is not)")
     try:
         points = np.asarray(data["points"], dtype=float)
         normals = np.asarray(data["normals"], dtype=float)
