@@ -19,6 +19,20 @@ def reduced(name: str, tmp_path: Path, **trials: int) -> Path:
     return path
 
 
+def check_edited(tmp_path: Path, name: str, old: str = "", new: str = "") -> None:
+    """``controlbasis check`` of schedules/NAME.toml with its first *old* replaced by *new*
+    (written to tmp_path); raises what the check raises."""
+    from controlbasis.kernel import Kernel
+    from controlbasis.schedule import load_schedule
+
+    text = (SCHEDULES / f"{name}.toml").read_text()
+    assert old in text
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text.replace(old, new, 1))
+    schedule = load_schedule(path)
+    Kernel.for_schedule(schedule).check(schedule)
+
+
 def run(path: Path, out: Path, **kwargs):
     from controlbasis.artifacts import read_json
     from controlbasis.kernel import Kernel

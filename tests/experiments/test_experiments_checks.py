@@ -8,18 +8,13 @@ import pytest
 from controlbasis.errors import ScheduleError
 from controlbasis.kernel import Kernel
 from controlbasis.schedule import load_schedule
+from experiment_runs import check_edited
 
 SCHEDULES = Path(__file__).parents[2] / "schedules"
 ROBOTS = Path(__file__).parents[2] / "robots"
 
 
-def check(tmp_path, name: str, old: str = "", new: str = "") -> None:
-    text = (SCHEDULES / f"{name}.toml").read_text()
-    assert old in text
-    path = tmp_path / f"{name}.toml"
-    path.write_text(text.replace(old, new, 1))
-    schedule = load_schedule(path)
-    Kernel.for_schedule(schedule).check(schedule)
+check = check_edited  # tests/experiment_runs.py
 
 
 @pytest.mark.parametrize("name", ["haptic_grasp", "native", "visual_context", "haptic_then_visual"])

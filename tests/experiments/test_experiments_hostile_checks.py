@@ -8,17 +8,12 @@ import pytest
 from controlbasis.errors import ScheduleError
 from controlbasis.kernel import Kernel
 from controlbasis.schedule import load_schedule
+from experiment_runs import check_edited
 
 SCHEDULES = Path(__file__).parents[2] / "schedules"
 
 
-def check(tmp_path, name: str, old: str, new: str) -> None:
-    text = (SCHEDULES / f"{name}.toml").read_text()
-    assert old in text
-    path = tmp_path / f"{name}.toml"
-    path.write_text(text.replace(old, new, 1))
-    schedule = load_schedule(path)
-    Kernel.for_schedule(schedule).check(schedule)
+check = check_edited  # tests/experiment_runs.py
 
 CASES = [
     ("haptic_grasp", "[parameters]\n", "[parameters]\ncontrol = { min_step = 0.5, max_step = 0.001 }\n",
