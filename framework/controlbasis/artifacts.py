@@ -43,11 +43,11 @@ def output_dir(path: str | os.PathLike) -> Path:
     """Create the folder *path* (and its parents) for a run's output; returns it as a Path.
     A path that cannot be a folder raises :class:`ControlBasisError` naming it and why."""
     path = Path(path)
-    if path.exists() and not path.is_dir():
-        raise ControlBasisError(f"{path}: is a file, not an output folder")
     try:
+        if path.exists() and not path.is_dir():
+            raise ControlBasisError(f"{path}: is a file, not an output folder")
         path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
+    except OSError as exc:  # a name too long, a folder of /proc or /sys, no permission
         raise ControlBasisError(f"{path}: cannot create the output folder: {exc.strerror or exc}") from None
     return path
 

@@ -112,3 +112,12 @@ def test_an_empty_out_is_refused_on_the_command_line(tmp_path):
                             capture_output=True, text=True, cwd=tmp_path)
     assert result.returncode == 2 and "--out: an empty path; name the output folder" in result.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("out", ["a" * 300 + "/run", "/proc/self/run", "/sys/kernel"])
+def test_an_unusable_out_is_one_line_and_no_traceback(tmp_path, out):
+    result = subprocess.run([sys.executable, "-m", "controlbasis", "run", "native", "--set", "trials.evaluation=1",
+                             "--out", out], capture_output=True, text=True, cwd=tmp_path)
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr and result.stderr.count("\n") == 1
+    assert "cannot create the output folder" in result.stderr or "cannot lock the run folder" in result.stderr
