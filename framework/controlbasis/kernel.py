@@ -62,6 +62,11 @@ def _collect(results: list[list | None], what: str) -> list:
     return items
 
 
+def _by_name(results: list[list | None], what: str) -> dict:
+    """A collecting hook's contributions by name (see :func:`_collect`)."""
+    return {item.name: item for item in _collect(results, what)}
+
+
 def _parameters(spec: ExperimentSpec | None, schedule: Schedule) -> BaseModel | None:
     if spec is None:
         return None
@@ -122,7 +127,7 @@ class Kernel:
 
     @property
     def resource_types(self) -> dict[str, ResourceType]:
-        return {t.name: t for t in _collect(self.hook.cb_resource_types(), "resource type")}
+        return _by_name(self.hook.cb_resource_types(), "resource type")
 
     @property
     def potentials(self) -> list[PotentialSpec]:
@@ -130,39 +135,39 @@ class Kernel:
 
     @property
     def worlds(self) -> dict[str, WorldSpec]:
-        return {w.name: w for w in _collect(self.hook.cb_worlds(), "world")}
+        return _by_name(self.hook.cb_worlds(), "world")
 
     @property
     def grasp_metrics(self) -> dict[str, GraspMetricSpec]:
-        return {m.name: m for m in _collect(self.hook.cb_grasp_metrics(), "grasp metric")}
+        return _by_name(self.hook.cb_grasp_metrics(), "grasp metric")
 
     @property
     def visual_feature_families(self) -> dict[str, VisualFeatureFamilySpec]:
-        return {f.name: f for f in _collect(self.hook.cb_visual_features(), "visual feature family")}
+        return _by_name(self.hook.cb_visual_features(), "visual feature family")
 
     @property
     def haptic_model_families(self) -> dict[str, HapticModelFamilySpec]:
-        return {f.name: f for f in _collect(self.hook.cb_haptic_models(), "haptic model family")}
+        return _by_name(self.hook.cb_haptic_models(), "haptic model family")
 
     @property
     def learning_algorithms(self) -> dict[str, LearnerSpec]:
         """The ``cb_learners`` contributions by name (not a stage's DEDS ``learners``)."""
-        return {a.name: a for a in _collect(self.hook.cb_learners(), "learning algorithm")}
+        return _by_name(self.hook.cb_learners(), "learning algorithm")
 
     @property
     def object_families(self) -> dict[str, ObjectFamily]:
         """The object families by name, in plugin registration order (asked once, then kept)."""
         if self._families is None:
-            self._families = {f.name: f for f in _collect(self.hook.cb_object_families(), "object family")}
+            self._families = _by_name(self.hook.cb_object_families(), "object family")
         return self._families
 
     @property
     def experiments(self) -> dict[str, ExperimentSpec]:
-        return {e.name: e for e in _collect(self.hook.cb_experiments(), "experiment")}
+        return _by_name(self.hook.cb_experiments(), "experiment")
 
     @property
     def benchmarks(self) -> dict[str, BenchmarkSpec]:
-        return {b.name: b for b in _collect(self.hook.cb_benchmarks(), "benchmark")}
+        return _by_name(self.hook.cb_benchmarks(), "benchmark")
 
     # --- robots and bases --------------------------------------------------------------
 
